@@ -1,0 +1,48 @@
+# The Pinhole Camera course. Two commands set everything up on a fresh machine:
+#   make book   create the pinned environment and build the course website
+#   make test   create the same environment and run the whole suite
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: env book test data bench exercises lock clean
+
+env: $(STAMP)
+
+$(STAMP): requirements-lock.txt pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade "pip>=23"
+	$(BIN)/python -m pip install --quiet -r requirements-lock.txt
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3 >/dev/null
+	@touch $@
+
+book: env
+	$(BIN)/jupyter-book build . -W -n --keep-going
+	@echo "The site is in _build/html (open _build/html/index.html)."
+
+# OpenCV's sample chessboard photos (Debian's opencv-doc), into data/ (git-ignored).
+data:
+	bash scripts/fetch_opencv_samples.sh data/opencv
+
+test: env
+	@bash scripts/fetch_opencv_samples.sh data/opencv || echo "(tests on real photos will be skipped)"
+	$(BIN)/python -m pytest -n 2 --dist loadgroup
+
+exercises: env
+	$(BIN)/python -m camlib.grading.generate solutions exercises
+
+bench: env
+	$(BIN)/python bench/bench_camera_model.py
+	$(BIN)/python bench/bench_calibration.py
+
+# Re-resolve the top-level requirements and rewrite the lock.
+lock:
+	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/python -m pip install --quiet -r requirements.in
+	.venv-lock/bin/python -m pip freeze --exclude-editable > requirements-lock.txt
+	rm -rf .venv-lock
+
+clean:
+	rm -rf _build .pytest_cache .hypothesis

@@ -1,0 +1,104 @@
+"""camlib: the pinhole camera of the course, exact, fast and checked against OpenCV.
+
+The modules follow the light, in the order of the course:
+
+====================  =====================================================
+``homogeneous``       homogeneous <-> Euclidean coordinates
+``perspective``       projection onto the plane z = f (slides' Part 1)
+``sensor``            the sensor frame, normalised by the sensor size
+``intrinsics``        the image frame in pixels, K from physical parameters
+``rotation``          Euler angles, axis-angle (Rodrigues), rotation checks
+``pose``              T S R, the rigid pose, world (terrain) -> camera
+``collinearity``      the collinearity equations, written out
+``distortion``        Brown's model and its exact inverse
+``projection``        the whole pipeline: project, backproject, undistort
+``camera``            a ``Camera`` object built on the functions
+``calibration``       DLT, Zhang's method, full refinement
+``symbolic``          the same stages as sympy expressions, for the book
+====================  =====================================================
+
+Points are rows: ``(..., N, 3)`` in, ``(..., N, 2)`` out, float64. Every
+public function checks its input and raises :class:`ValueError` naming what it
+received and what it expected.
+
+>>> import numpy as np, camlib
+>>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+>>> camlib.project([[0.1, -0.05, 2.0]], K)
+array([[360., 220.]])
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+# Public name -> module that defines it. Modules are imported on first use, so
+# that ``import camlib`` stays light (sympy and OpenCV load only when needed).
+_EXPORTS = {
+    # errors
+    "ConvergenceError": "_validate",
+    # homogeneous coordinates
+    "euclidean2homogeneous": "homogeneous",
+    "homogeneous2euclidean": "homogeneous",
+    # perspective projection
+    "perspective_matrix": "perspective",
+    "cam2plane": "perspective",
+    "cam2norm": "perspective",
+    # sensor and image frames
+    "plane2sensor": "sensor",
+    "sensor2image": "intrinsics",
+    "pixel_size": "intrinsics",
+    "focal_lengths": "intrinsics",
+    "intrinsics_from_physical": "intrinsics",
+    "physical_from_intrinsics": "intrinsics",
+    "norm2image": "intrinsics",
+    "image2norm": "intrinsics",
+    "cam2image": "intrinsics",
+    # rotations and pose
+    "rodrigues": "rotation",
+    "axis_angle2matrix": "rotation",
+    "matrix2axis_angle": "rotation",
+    "euler2matrix": "rotation",
+    "matrix2euler": "rotation",
+    "is_rotation": "rotation",
+    "nearest_rotation": "rotation",
+    "pose_matrix": "pose",
+    "rigid_pose": "pose",
+    "invert_pose": "pose",
+    "world2cam": "pose",
+    "cam2world": "pose",
+    # collinearity equations
+    "collinearity": "collinearity",
+    # distortion
+    "brown_distort": "distortion",
+    "distort": "distortion",
+    "undistort": "distortion",
+    "dist_slides2opencv": "distortion",
+    "dist_opencv2slides": "distortion",
+    # the whole pipeline
+    "project": "projection",
+    "backproject": "projection",
+    "undistort_points": "projection",
+    "undistort_image": "projection",
+    # objects
+    "Camera": "camera",
+    # calibration
+    "calibrate": "calibration",
+    "CalibrationResult": "calibration",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'camlib' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"camlib.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
