@@ -5,6 +5,8 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# Notebooks are committed executed; strict nbval re-runs them and compares every output.
+NBVAL  := --nbval --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg
 
 .PHONY: env book test data bench exercises lock clean
 
@@ -28,13 +30,14 @@ data:
 
 test: env
 	@bash scripts/fetch_opencv_samples.sh data/opencv || echo "(tests on real photos will be skipped)"
-	$(BIN)/python -m pytest -n 2 --dist loadgroup
+	$(BIN)/python -m pytest -n 2 --dist loadgroup $(NBVAL) tests camlib grader book solutions
 
 exercises: env
-	$(BIN)/python -m camlib.grading.generate solutions exercises
+	$(BIN)/python -m grader.generate solutions exercises
 
 bench: env
-	$(BIN)/python bench/bench_camera_model.py
+	$(BIN)/python bench/bench_project.py
+	$(BIN)/python bench/bench_undistort.py
 	$(BIN)/python bench/bench_calibration.py
 
 # Re-resolve the top-level requirements and rewrite the lock.

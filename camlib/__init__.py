@@ -10,8 +10,9 @@ The modules follow the light, in the order of the course:
 ``rotation``          Euler angles, axis-angle (Rodrigues), rotation checks
 ``pose``              T S R, the rigid pose, world (terrain) -> camera
 ``collinearity``      the collinearity equations, written out
-``distortion``        Brown's model and its exact inverse
-``projection``        the whole pipeline: project, backproject, undistort
+``distortion``        Brown's model, general and OpenCV's 4, 5 and 8 terms
+``projection``        the whole pipeline: world -> pixels, pixels -> rays
+``undistortion``      the exact inverse of the distortion; whole images
 ``camera``            a ``Camera`` object built on the functions
 ``calibration``       DLT, Zhang's method, full refinement
 ``symbolic``          the same stages as sympy expressions, for the book
@@ -70,17 +71,17 @@ _EXPORTS = {
     "cam2world": "pose",
     # collinearity equations
     "collinearity": "collinearity",
-    # distortion
+    # distortion (forward) and its inverse
     "brown_distort": "distortion",
     "distort": "distortion",
-    "undistort": "distortion",
     "dist_slides2opencv": "distortion",
     "dist_opencv2slides": "distortion",
+    "undistort": "undistortion",
+    "undistort_points": "undistortion",
+    "undistort_image": "undistortion",
     # the whole pipeline
     "project": "projection",
     "backproject": "projection",
-    "undistort_points": "projection",
-    "undistort_image": "projection",
     # objects
     "Camera": "camera",
     # calibration

@@ -195,7 +195,7 @@ def as_intrinsics(K, name: str = "K") -> np.ndarray:
     for i in (0, 1):
         if a[i, i] == 0:
             raise ValueError(
-                f"{name}: received a focal length {name}[{i}, {i}] = {a[i, i]!r}, "
+                f"{name}: received a focal length {name}[{i}, {i}] = {float(a[i, i])!r}, "
                 "expected a non-zero focal length"
             )
     if a[1, 0] != 0 or a[2, 0] != 0 or a[2, 1] != 0 or a[2, 2] != 1:
