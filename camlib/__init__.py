@@ -82,6 +82,7 @@ _EXPORTS = {
     # the whole pipeline
     "project": "projection",
     "backproject": "projection",
+    "backproject_depth": "projection",
     # objects
     "Camera": "camera",
     # calibration

@@ -1,0 +1,144 @@
+"""Benchmark: camlib.project against cv2.projectPoints on a million points.
+
+A script, not a test (``make bench``). In one run it builds random points in
+front of a camera with a random pose, projects them with camlib and with
+OpenCV, checks that the two agree, and prints the time ratio. The target
+(issue 2, item 7) is camlib <= 0.25 x OpenCV's time with five distortion terms;
+lines for no distortion, 4 and 8 terms are printed too.
+
+Timings are the best of several repeats (``time.perf_counter``), camlib and
+OpenCV alternating so that a busy machine slows both alike.
+
+    python bench/bench_project.py [--n 1000000] [--repeats 11] [--strict]
+
+Exit status: 1 if the results disagree by more than ``--atol`` pixels, or (with
+``--strict``) if the five-term case misses the time target; else 0.
+
+The environment is left as it is: OPENBLAS_CORETYPE, if set, is only
+reported (it can slow numpy's BLAS, which ``project`` uses for R X once).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import cv2  # noqa: E402
+
+import camlib  # noqa: E402
+
+TARGET = 0.25  # camlib time / OpenCV time, five distortion terms
+
+K = np.array([[1210.0, 0.0, 642.3], [0.0, 1204.5, 481.7], [0.0, 0.0, 1.0]])
+DISTS = {
+    "none": None,
+    "4 terms": np.array([-0.21, 0.043, 0.0012, -0.0009]),
+    "5 terms": np.array([-0.28, 0.081, -0.0011, 0.0017, -0.012]),
+    "8 terms": np.array([-0.25, 0.05, 0.0015, -0.001, 0.004, 0.09, -0.01, 0.003]),
+}
+
+
+def scene(n: int, seed: int = 20261214):
+    """``n`` world points in front of a camera with a random pose: (points, R, rvec, t)."""
+    rng = np.random.default_rng(seed)
+    rvec = rng.normal(0.0, 0.5, 3)
+    R = cv2.Rodrigues(rvec)[0]
+    t = rng.normal(0.0, 1.0, 3)
+    cam = np.empty((n, 3))
+    cam[:, 2] = rng.uniform(1.0, 10.0, n)
+    cam[:, :2] = rng.uniform(-0.5, 0.5, (n, 2)) * cam[:, 2:]
+    points = (cam - t) @ R  # R^T (X_c - t), as rows
+    return np.ascontiguousarray(points), R, rvec, t
+
+
+def best_times(fns, repeats: int) -> list[float]:
+    """Best wall time of each function over ``repeats`` rounds, the functions interleaved."""
+    best = [float("inf")] * len(fns)
+    for _ in range(repeats):
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return best
+
+
+def print_environment() -> None:
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}, "
+        f"camlib {camlib.__version__}, {os.cpu_count()} CPU(s), "
+        f"OpenCV threads {cv2.getNumThreads()}"
+    )
+    for var in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        if var in os.environ:
+            print(f"  {var}={os.environ[var]} (left as it is)")
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        print("  threadpoolctl is not installed: BLAS kernel not reported")
+    else:
+        for pool in threadpool_info():
+            print(
+                f"  {pool.get('internal_api')}: {pool.get('num_threads')} thread(s), "
+                f"architecture {pool.get('architecture')}, {pool.get('version')}"
+            )
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=1_000_000, help="number of points (default 1e6)")
+    ap.add_argument("--repeats", type=int, default=11, help="timing rounds, best kept (default 11)")
+    ap.add_argument("--atol", type=float, default=1e-6, help="agreement tolerance in pixels")
+    ap.add_argument("--strict", action="store_true", help="exit 1 if the time target is missed")
+    args = ap.parse_args(argv)
+
+    print_environment()
+    points, R, rvec, t = scene(args.n)
+    print(f"project {args.n:.0e} points, best of {args.repeats}; target with 5 terms: ratio <= {TARGET}")
+    print(f"{'distortion':<10} {'camlib (s)':>11} {'cv2 (s)':>9} {'ratio':>7} {'max |diff| (px)':>16}  verdict")
+
+    ok_accuracy = True
+    ok_target = True
+    for label, dist in DISTS.items():
+        cv_dist = np.zeros(0) if dist is None else dist
+
+        def run_camlib():
+            return camlib.project(points, K, dist, R, t)
+
+        def run_cv2():
+            return cv2.projectPoints(points, rvec, t, K, cv_dist)[0]
+
+        ours = run_camlib()
+        theirs = run_cv2().reshape(-1, 2)
+        diff = float(np.max(np.abs(ours - theirs)))
+        t_ours, t_cv = best_times([run_camlib, run_cv2], args.repeats)
+        ratio = t_ours / t_cv
+        agree = diff <= args.atol
+        ok_accuracy &= agree
+        verdict = "PASS" if ratio <= TARGET else "FAIL"
+        if label == "5 terms":
+            ok_target = ratio <= TARGET
+        else:
+            verdict = f"({verdict} against {TARGET})"
+        if not agree:
+            verdict += f"; DISAGREE (> {args.atol:g} px)"
+        print(f"{label:<10} {t_ours:>11.4f} {t_cv:>9.4f} {ratio:>7.3f} {diff:>16.2e}  {verdict}")
+
+    print(
+        f"target (5 terms, ratio <= {TARGET}): {'PASS' if ok_target else 'FAIL'}; "
+        f"agreement with cv2.projectPoints (<= {args.atol:g} px): {'PASS' if ok_accuracy else 'FAIL'}"
+    )
+    if not ok_accuracy or (args.strict and not ok_target):
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
