@@ -46,6 +46,8 @@ _EXPORTS = {
     "perspective_matrix": "perspective",
     "cam2plane": "perspective",
     "cam2norm": "perspective",
+    "cam2plane_homogeneous": "perspective",
+    "normalised_projection_matrix": "perspective",
     # sensor and image frames
     "plane2sensor": "sensor",
     "sensor2image": "intrinsics",
@@ -56,6 +58,8 @@ _EXPORTS = {
     "norm2image": "intrinsics",
     "image2norm": "intrinsics",
     "cam2image": "intrinsics",
+    "cam2image_homogeneous": "intrinsics",
+    "intrinsics_3x4": "intrinsics",
     # rotations and pose
     "rodrigues": "rotation",
     "axis_angle2matrix": "rotation",
@@ -64,6 +68,10 @@ _EXPORTS = {
     "matrix2euler": "rotation",
     "is_rotation": "rotation",
     "nearest_rotation": "rotation",
+    "elementary_rotation": "rotation",
+    "translation_matrix": "pose",
+    "scale_matrix": "pose",
+    "rotation_matrix": "pose",
     "pose_matrix": "pose",
     "rigid_pose": "pose",
     "invert_pose": "pose",
