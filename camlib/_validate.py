@@ -270,3 +270,43 @@ def as_dist(dist, name: str = "dist") -> np.ndarray:
         )
     _check_finite(a, name)
     return a
+
+
+def _as_size(x, name: str) -> tuple[float, float]:
+    """A ``(width, height)`` pair of finite numbers > 0."""
+    a = _to_float_array(x, name)
+    if a.shape != (2,):
+        raise ValueError(f"{name}: received {_describe_size(x, a)}, expected a (width, height) pair")
+    return as_positive(a[0], f"{name}[0] (width)"), as_positive(a[1], f"{name}[1] (height)")
+
+
+def _describe_size(x, a: np.ndarray) -> str:
+    if a.ndim == 0:
+        return f"the scalar {x!r}"
+    return f"an array of shape {a.shape}"
+
+
+_BEHIND = ("nan", "raise")
+
+
+def _check_behind(behind) -> None:
+    if behind not in _BEHIND:
+        raise ValueError(f"behind: received {behind!r}, expected 'nan' or 'raise'")
+
+
+def _behind_mask(z: np.ndarray, behind: str, name: str = "points_cam") -> np.ndarray | None:
+    """Mask of points with ``z <= 0``, or None if there are none.
+
+    Raises the documented ValueError when ``behind == "raise"``.
+    """
+    mask = z <= 0
+    if not mask.any():
+        return None
+    if behind == "raise":
+        bad = np.argwhere(mask)
+        first = tuple(int(i) for i in bad[0])
+        raise ValueError(
+            f"{name}: received {bad.shape[0]} point(s) on or behind the camera (z <= 0), "
+            f"the first at index {first}; expected z > 0 (pass behind='nan' to get NaN rows)"
+        )
+    return mask

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from camlib._validate import as_points, as_positive
+from camlib._validate import _behind_mask, _check_behind, as_points, as_positive
 from camlib.homogeneous import euclidean2homogeneous, homogeneous2euclidean
 
 __all__ = [
@@ -27,32 +27,6 @@ __all__ = [
     "cam2norm",
     "cam2plane_homogeneous",
 ]
-
-_BEHIND = ("nan", "raise")
-
-
-def _check_behind(behind) -> None:
-    if behind not in _BEHIND:
-        raise ValueError(f"behind: received {behind!r}, expected 'nan' or 'raise'")
-
-
-def _behind_mask(z: np.ndarray, behind: str, name: str = "points_cam") -> np.ndarray | None:
-    """Mask of points with ``z <= 0``, or None if there are none.
-
-    Raises the documented ValueError when ``behind == "raise"``.
-    """
-    mask = z <= 0
-    if not mask.any():
-        return None
-    if behind == "raise":
-        bad = np.argwhere(mask)
-        first = tuple(int(i) for i in bad[0])
-        raise ValueError(
-            f"{name}: received {bad.shape[0]} point(s) on or behind the camera (z <= 0), "
-            f"the first at index {first}; expected z > 0 (pass behind='nan' to get NaN rows)"
-        )
-    return mask
-
 
 def perspective_matrix(f) -> np.ndarray:
     r"""The slides' 4x4 perspective projection matrix onto the plane ``z = f``.

@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from camlib._validate import (
+    _check_behind,
     as_dist,
     as_intrinsics,
     as_points,
@@ -42,7 +43,6 @@ from camlib.distortion import _distort_xy
 
 __all__ = ["project", "backproject", "backproject_depth"]
 
-_BEHIND = ("nan", "raise")
 
 
 def _pose(R, t) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -177,8 +177,7 @@ def project(points, K, dist=None, R=None, t=None, *, behind: str = "nan") -> np.
     K = as_intrinsics(K)
     d = as_dist(dist)
     R, t = _pose(R, t)
-    if behind not in _BEHIND:
-        raise ValueError(f"behind: received {behind!r}, expected one of {_BEHIND}")
+    _check_behind(behind)
 
     flat = pts.reshape(-1, 3)
     out = np.empty(pts.shape[:-1] + (2,))

@@ -14,23 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from camlib._validate import _to_float_array, as_points, as_positive, as_vector
+from camlib._validate import _as_size, _to_float_array, as_points, as_vector
 
 __all__ = ["plane2sensor"]
-
-
-def _as_size(x, name: str) -> tuple[float, float]:
-    """A ``(width, height)`` pair of finite numbers > 0."""
-    a = _to_float_array(x, name)
-    if a.shape != (2,):
-        raise ValueError(f"{name}: received {_describe_size(x, a)}, expected a (width, height) pair")
-    return as_positive(a[0], f"{name}[0] (width)"), as_positive(a[1], f"{name}[1] (height)")
-
-
-def _describe_size(x, a: np.ndarray) -> str:
-    if a.ndim == 0:
-        return f"the scalar {x!r}"
-    return f"an array of shape {a.shape}"
 
 
 def plane2sensor(points_plane, sensor_size, principal_point=(0.0, 0.0)) -> np.ndarray:

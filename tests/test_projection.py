@@ -187,7 +187,7 @@ def test_many_points_across_blocks(rng):
 
 
 def test_behind_bad_option():
-    with pytest.raises(ValueError, match=r"behind: received 'clip', expected one of"):
+    with pytest.raises(ValueError, match=r"behind: received 'clip', expected 'nan' or 'raise'"):
         project([[0.0, 0.0, 1.0]], K0, behind="clip")
 
 
