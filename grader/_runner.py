@@ -1,0 +1,186 @@
+"""Runs one student notebook inside the sandbox and records what its functions return.
+
+This file is copied into the job folder and run as ``python -I -S runner.py
+JOB_DIR`` by :mod:`grader.sandbox`; it imports nothing from the course (the
+sandbox hides the checkout, camlib and the grader included) and only numpy
+from the environment. It reads ``job.json`` (the code cells, the functions to
+call and their inputs), deletes it, runs the cells, calls each function on
+each input and writes ``results.json`` after every step, so that a notebook
+that crashes or hangs half-way keeps what it had already done. The parent
+compares the results with camlib: nothing here decides a score, and the
+student's code never sees the reference answers.
+"""
+
+import json
+import os
+import signal
+import sys
+import time
+
+
+class _Budget(BaseException):
+    """Raised by the timer when a cell or a question uses up its time."""
+
+
+def _on_alarm(signum, frame):
+    raise _Budget()
+
+
+class _CappedText:
+    """A stand-in for sys.stdout/stderr that keeps the first ``limit`` characters."""
+
+    def __init__(self, limit):
+        self.limit = limit
+        self.parts = []
+        self.size = 0
+        self.dropped = 0
+
+    def write(self, s):
+        s = str(s)
+        room = self.limit - self.size
+        if room > 0:
+            self.parts.append(s[:room])
+            self.size += min(len(s), room)
+        self.dropped += max(0, len(s) - max(room, 0))
+        return len(s)
+
+    def flush(self):
+        pass
+
+    def isatty(self):
+        return False
+
+    def text(self):
+        extra = f"\n[... {self.dropped} more characters not kept]" if self.dropped else ""
+        return "".join(self.parts) + extra
+
+
+def _clean(source):
+    """Replace IPython magics and shell escapes (``%...``, ``!...``) by ``pass``."""
+    lines = []
+    for line in source.splitlines():
+        stripped = line.lstrip()
+        if stripped.startswith(("%", "!")):
+            lines.append(line[: len(line) - len(stripped)] + "pass  # skipped by the grader: " + stripped[:40])
+        else:
+            lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+def _decode(x, np):
+    if isinstance(x, dict) and "__nd__" in x:
+        return np.array(x["__nd__"], dtype=np.float64).reshape(x["shape"])
+    if isinstance(x, dict) and "__tuple__" in x:
+        return tuple(_decode(v, np) for v in x["__tuple__"])
+    if isinstance(x, list):
+        return [_decode(v, np) for v in x]
+    return x
+
+
+def _encode_value(value, np, max_values):
+    returned = type(value).__name__
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except BaseException as exc:  # noqa: BLE001 - anything the student returned
+        return {"problem": f"it returned a {returned}, not an array of numbers ({str(exc)[:200]})"}
+    if arr.size > max_values:
+        return {"problem": f"it returned an array of {arr.size} values (shape {arr.shape}), far more than expected"}
+    return {"value": {"shape": list(arr.shape), "data": arr.ravel().tolist()}, "returned": returned}
+
+
+def _message(exc):
+    try:
+        text = str(exc)
+    except BaseException:  # noqa: BLE001 - a hostile __str__
+        text = "<unprintable message>"
+    return text[:500]
+
+
+def main():
+    job_dir = sys.argv[1]
+    job_path = os.path.join(job_dir, "job.json")
+    with open(job_path, encoding="utf-8") as fh:
+        job = json.load(fh)
+    os.remove(job_path)  # the notebook's code cannot read the inputs afterwards
+    for p in job["site"]:
+        if p not in sys.path:
+            sys.path.append(p)
+    import numpy as np
+
+    out_path = os.path.join(job_dir, "results.json")
+    state = {"stage": "starting", "cells": [], "questions": {}, "output": ""}
+    real_stdout = sys.stdout
+    capture = _CappedText(int(job.get("max_output", 20000)))
+
+    def save():
+        state["output"] = capture.text()
+        tmp = out_path + ".tmp"
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(state, fh)
+        os.replace(tmp, out_path)
+
+    signal.signal(signal.SIGALRM, _on_alarm)
+    sys.stdout = sys.stderr = capture
+    namespace = {"__name__": "__main__", "__builtins__": __builtins__, "display": lambda *a, **k: None}
+
+    # 1. The notebook's code cells, in order, all within one time budget.
+    deadline = time.monotonic() + float(job["cells_budget"])
+    for cell in job["cells"]:
+        state["stage"] = f"running cell {cell['number']}"
+        save()
+        left = deadline - time.monotonic()
+        record = {"number": cell["number"]}
+        if left <= 0:
+            record["error"] = ["TimeoutError", "not run: the cells used up their time budget"]
+            state["cells"].append(record)
+            continue
+        signal.setitimer(signal.ITIMER_REAL, left)
+        try:
+            code = compile(_clean(cell["source"]), f"<cell {cell['number']}>", "exec")
+            exec(code, namespace)  # noqa: S102 - running the student's code is the point
+        except _Budget:
+            record["error"] = ["TimeoutError", f"the notebook's cells took more than {job['cells_budget']:g} s"]
+        except BaseException as exc:  # noqa: BLE001 - SystemExit, MemoryError, anything
+            record["error"] = [type(exc).__name__, _message(exc)]
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+        state["cells"].append(record)
+
+    # 2. Each graded function on each input, one time budget per question.
+    for q in job["questions"]:
+        name, fname = q["name"], q["function"]
+        state["stage"] = f"running question {name}"
+        save()
+        func = namespace.get(fname)
+        if not callable(func):
+            state["questions"][name] = {"missing": f"{fname} is not defined after running the notebook"
+                                        if func is None else f"{fname} is a {type(func).__name__}, not a function"}
+            continue
+        outcomes = []
+        signal.setitimer(signal.ITIMER_REAL, float(q["budget"]))
+        try:
+            for case in q["cases"]:
+                args = _decode(case["args"], np)
+                kwargs = {k: _decode(v, np) for k, v in case["kwargs"].items()}
+                try:
+                    with np.errstate(all="ignore"):
+                        value = func(*args, **kwargs)
+                    outcomes.append(_encode_value(value, np, int(job["max_values"])))
+                except _Budget:
+                    raise
+                except BaseException as exc:  # noqa: BLE001
+                    outcomes.append({"error": [type(exc).__name__, _message(exc)],
+                                     "value_error": isinstance(exc, ValueError)})
+        except _Budget:
+            outcomes.append({"timeout": float(q["budget"])})
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+        state["questions"][name] = {"outcomes": outcomes}
+    state["stage"] = "done"
+    save()
+    real_stdout.flush()
+    os._exit(0)  # skip the student's atexit handlers and threads
+
+
+if __name__ == "__main__":
+    main()

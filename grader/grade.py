@@ -1,0 +1,547 @@
+"""Grading a folder of submitted notebooks: one sandboxed run each, a CSV and feedback.
+
+The submissions folder may hold either layout (or both):
+
+- one folder per student: ``SUBMISSIONS/<student>/01_perspective_projection.ipynb``;
+- flat files: ``SUBMISSIONS/<student>_01_perspective_projection.ipynb``.
+
+A notebook is matched to its exercise by its name (``01_...``, ``02_...``,
+``06_...``, the names of the notebooks in ``exercises/``; a suffix such as
+``" (1)"`` added by a download is tolerated). Anything else is listed as
+ignored, in the student's feedback and in the summary.
+
+Each notebook runs in its own child process (:mod:`grader.sandbox`): its code
+cells in order, except the check cells (those importing ``grader``), then
+each graded function on the question's visible and hidden cases. The answers
+are compared with camlib here, in the parent, by :mod:`grader.check`. A
+notebook that crashes, hangs, exhausts its memory or is not valid JSON gets 0
+for the questions it did not answer, with the reason in the feedback; the run
+goes on. The CSV has one row per student (even one whose notebooks all
+failed): the points of each question, the total, the maximum and short notes.
+Each student also gets a feedback text file.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+import shutil
+import statistics
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from grader.check import EXERCISES, Case, Exercise, Outcome, Result, cases_for, get_question, score_outcomes
+from grader.check import HIDDEN_SEED
+from grader.sandbox import Limits, RunResult, detect_mode, mode_description, run_job
+
+__all__ = [
+    "Submission",
+    "NotebookGrade",
+    "ClassGrades",
+    "discover",
+    "notebook_cells",
+    "grade_notebook",
+    "grade_class",
+]
+
+#: Notebooks larger than this are not run (a notebook of code is a few hundred kB).
+MAX_NOTEBOOK_BYTES = 20 << 20
+#: At most this many values in one returned array are sent back by the child.
+MAX_VALUES = 100_000
+
+_CHECK_CELL = re.compile(r"^\s*(from\s+grader\b|import\s+grader\b)", re.MULTILINE)
+
+
+@dataclass(frozen=True)
+class Submission:
+    """One student's notebook for one exercise."""
+
+    student: str
+    exercise: str
+    path: Path
+
+
+@dataclass
+class NotebookGrade:
+    """The grade of one notebook: a :class:`~grader.check.Result` per question."""
+
+    submission: Submission
+    results: dict[str, Result]
+    notes: list[str] = field(default_factory=list)
+    mode: str = ""
+    seconds: float = 0.0
+
+    @property
+    def score(self) -> float:
+        return round(sum(r.score for r in self.results.values()), 2)
+
+
+@dataclass
+class ClassGrades:
+    """Everything a class run produced."""
+
+    questions: list[str]
+    rows: list[dict]
+    grades: list[NotebookGrade]
+    ignored: list[tuple[Path, str]]
+    mode: str
+    seconds: float
+    csv_path: Path
+    feedback_dir: Path
+    interrupted: bool = False
+
+    def summary(self) -> str:
+        """The text printed at the end of a run."""
+        totals = [r["total"] for r in self.rows]
+        out_of = self.rows[0]["out_of"] if self.rows else 0
+        lines = [
+            f"Graded {len(self.grades)} notebook(s) of {len(self.rows)} student(s) in {self.seconds:.1f} s.",
+            f"Sandbox: {mode_description(self.mode)}",
+        ]
+        if totals:
+            lines.append(
+                f"Total out of {out_of:g}: mean {statistics.fmean(totals):.2f}, "
+                f"median {statistics.median(totals):.2f}, min {min(totals):g}, max {max(totals):g}; "
+                f"{sum(t == out_of for t in totals)} full mark(s), {sum(t == 0 for t in totals)} zero(s)."
+            )
+        for q in self.questions:
+            pts = get_question(q).points
+            got = [r[q] for r in self.rows]
+            lines.append(f"  {q:32s} mean {statistics.fmean(got):.2f} / {pts:g}")
+        problems = [(g.submission, n) for g in self.grades for n in g.notes]
+        if problems:
+            lines.append(f"{len(problems)} problem(s):")
+            lines += [f"  {s.student} {s.exercise}: {n}" for s, n in problems]
+        if self.ignored:
+            lines.append(f"{len(self.ignored)} file(s) ignored:")
+            lines += [f"  {p}: {why}" for p, why in self.ignored]
+        if self.interrupted:
+            lines.append("INTERRUPTED: the notebooks not graded have 0 points and the note 'not graded'.")
+        lines.append(f"Grades: {self.csv_path}; feedback: {self.feedback_dir}/")
+        return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------
+# Finding the notebooks
+# ---------------------------------------------------------------------------
+
+
+def _exercise_of(filename: str) -> str | None:
+    """The exercise number of a notebook called ``NN_topic...ipynb``, if it is one."""
+    m = re.match(r"^(\d{2})[_-]", filename)
+    if m and m.group(1) in EXERCISES:
+        return m.group(1)
+    return None
+
+
+def _split_flat(filename: str) -> tuple[str, str] | None:
+    """``("ann", "01")`` for ``ann_01_perspective_projection.ipynb``."""
+    stem = filename[: -len(".ipynb")]
+    for number, ex in EXERCISES.items():
+        for sep in ("_", "-"):
+            if stem.endswith(sep + ex.stem) and len(stem) > len(ex.stem) + 1:
+                return stem[: -len(ex.stem) - 1], number
+    m = re.match(r"^(.+)[_-](\d{2})_[A-Za-z]", stem)
+    if m and m.group(2) in EXERCISES:
+        return m.group(1), m.group(2)
+    return None
+
+
+def _skip(path: Path) -> bool:
+    return any(part.startswith(".") or part == "__pycache__" for part in path.parts)
+
+
+def discover(root: Path) -> tuple[list[Submission], list[tuple[Path, str]], list[str]]:
+    """The submissions under ``root``, the files ignored (with why), and every student seen.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> (d / "ann").mkdir(); (d / "ann" / "01_perspective_projection.ipynb").write_text("{}")
+    2
+    >>> _ = (d / "bob_06_distortion.ipynb").write_text("{}")
+    >>> subs, ignored, students = discover(d)
+    >>> [(s.student, s.exercise) for s in subs], students
+    ([('ann', '01'), ('bob', '06')], ['ann', 'bob'])
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise ValueError(f"submissions: received {str(root)!r}, expected a folder of notebooks")
+    found: dict[tuple[str, str], Submission] = {}
+    ignored: list[tuple[Path, str]] = []
+    students: set[str] = set()
+
+    def add(student: str, number: str, path: Path) -> None:
+        key = (student, number)
+        if key in found:
+            ignored.append((path, f"a second notebook for exercise {number}; graded {found[key].path.name}"))
+        else:
+            found[key] = Submission(student, number, path)
+
+    for entry in sorted(root.iterdir()):
+        if entry.name.startswith("."):
+            continue
+        if entry.is_dir():
+            students.add(entry.name)
+            notebooks = sorted(p for p in entry.rglob("*.ipynb") if not _skip(p.relative_to(entry)))
+            if not notebooks:
+                ignored.append((entry, "no notebook in this folder"))
+            for nb in notebooks:
+                number = _exercise_of(nb.name)
+                if number is None:
+                    ignored.append((nb, "not named after an exercise (01_..., 02_..., 06_...)"))
+                else:
+                    add(entry.name, number, nb)
+        elif entry.suffix == ".ipynb":
+            split = _split_flat(entry.name)
+            if split is None:
+                ignored.append((entry, "not named <student>_<exercise notebook>.ipynb"))
+            else:
+                students.add(split[0])
+                add(split[0], split[1], entry)
+        else:
+            ignored.append((entry, "not a notebook"))
+    subs = sorted(found.values(), key=lambda s: (s.student, s.exercise))
+    return subs, ignored, sorted(students)
+
+
+# ---------------------------------------------------------------------------
+# One notebook
+# ---------------------------------------------------------------------------
+
+
+class SubmissionError(ValueError):
+    """A notebook that cannot be run at all (not JSON, not a notebook, too large)."""
+
+
+def notebook_cells(path: Path) -> list[dict]:
+    """The code cells to run, as ``{"number": n, "source": text}`` (n counts all cells from 1).
+
+    Check cells (tagged ``check`` or ``hidden``, or importing ``grader``) are
+    left out: the grader runs the checks itself, outside the student's process.
+    """
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise SubmissionError(f"cannot read the notebook: {exc}") from None
+    if size > MAX_NOTEBOOK_BYTES:
+        raise SubmissionError(f"the notebook is {size >> 20} MB, more than the {MAX_NOTEBOOK_BYTES >> 20} MB allowed")
+    try:
+        nb = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise SubmissionError(f"the file is not a valid notebook (JSON): {str(exc)[:200]}") from None
+    cells = nb.get("cells") if isinstance(nb, dict) else None
+    if not isinstance(cells, list):
+        raise SubmissionError("the file is JSON but not a notebook: it has no list of cells")
+    out = []
+    for number, cell in enumerate(cells, start=1):
+        if not isinstance(cell, dict) or cell.get("cell_type") != "code":
+            continue
+        source = cell.get("source", "")
+        if isinstance(source, list):
+            source = "".join(str(s) for s in source)
+        if not isinstance(source, str):
+            continue
+        tags = cell.get("metadata", {}).get("tags", []) if isinstance(cell.get("metadata"), dict) else []
+        if (isinstance(tags, list) and ({"check", "hidden"} & set(map(str, tags)))) or _CHECK_CELL.search(source):
+            continue
+        out.append({"number": number, "source": source})
+    return out
+
+
+def _encode(x):
+    if isinstance(x, np.ndarray):
+        return {"__nd__": x.astype(np.float64).ravel().tolist(), "shape": list(x.shape)}
+    if isinstance(x, tuple):
+        return {"__tuple__": [_encode(v) for v in x]}
+    if isinstance(x, list):
+        return [_encode(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    return x
+
+
+def _decode_outcome(rec) -> Outcome | None:
+    """An :class:`Outcome` from the child's record, checked: the child is not trusted."""
+    if not isinstance(rec, dict):
+        return None
+    if "value" in rec:
+        v = rec["value"]
+        if not isinstance(v, dict):
+            return None
+        shape, data = v.get("shape"), v.get("data")
+        if not (isinstance(shape, list) and all(isinstance(n, int) and 0 <= n <= MAX_VALUES for n in shape)):
+            return None
+        if not (isinstance(data, list) and len(data) == math.prod(shape) and len(data) <= MAX_VALUES):
+            return None
+        if not all(isinstance(d, (int, float)) and not isinstance(d, bool) for d in data):
+            return None
+        return Outcome(value=np.array(data, dtype=np.float64).reshape(shape), returned=str(rec.get("returned", ""))[:40])
+    if "error" in rec:
+        e = rec["error"]
+        if isinstance(e, list) and len(e) == 2:
+            return Outcome(error=(str(e[0])[:80], str(e[1])[:500]), value_error=rec.get("value_error") is True)
+        return None
+    if "problem" in rec:
+        return Outcome(problem=str(rec["problem"])[:500])
+    if "timeout" in rec:
+        return Outcome(error=("TimeoutError", f"the question's cases took more than {rec['timeout']} s together"))
+    return None
+
+
+def _cell_notes(results: dict | None) -> list[str]:
+    notes = []
+    cells = results.get("cells") if isinstance(results, dict) else None
+    for rec in cells if isinstance(cells, list) else []:
+        if isinstance(rec, dict) and isinstance(rec.get("error"), list) and len(rec["error"]) == 2:
+            notes.append(f"cell {rec.get('number')} raised {str(rec['error'][0])[:80]}: {str(rec['error'][1])[:200]}")
+    return notes
+
+
+def _interpret(ex: Exercise, cases: dict[str, list[Case]], run: RunResult) -> tuple[dict[str, Result], list[str]]:
+    results = run.results if isinstance(run.results, dict) else None
+    questions = results.get("questions") if results else None
+    questions = questions if isinstance(questions, dict) else {}
+    stage = str(results.get("stage", "")) if results else ""
+    ended = run.ended()
+    cell_notes = _cell_notes(results)
+    notes = ([ended] if ended else []) + cell_notes
+    if ended and not results and run.log.strip():
+        notes.append("the process's last output: " + run.log.strip()[-300:])
+    graded = {}
+    for name in ex.questions:
+        qcases = cases[name]
+        rec = questions.get(name)
+        if isinstance(rec, dict) and isinstance(rec.get("outcomes"), list):
+            outcomes = [_decode_outcome(r) for r in rec["outcomes"][: len(qcases)]]
+            outcomes += [None] * (len(qcases) - len(outcomes))
+            reason = "" if all(o is not None for o in outcomes) else "some cases were not run: the question ran out of time"
+            graded[name] = score_outcomes(name, qcases, outcomes, reason=reason)
+            continue
+        if isinstance(rec, dict) and "missing" in rec:
+            reason = str(rec["missing"])[:200]
+            if cell_notes:
+                reason += "; " + "; ".join(cell_notes)
+            reason += " (cells that import grader are not run when grading: keep the function in its own cell)"
+        elif stage == f"running question {name}":
+            reason = (ended or "the process stopped") + " while running this question"
+        elif stage.startswith("running cell"):
+            reason = (ended or "the process stopped") + f" while {stage}"
+        else:
+            reason = ended or "the notebook's process reported no results"
+        graded[name] = score_outcomes(name, qcases, [None] * len(qcases), reason=reason)
+    return graded, notes
+
+
+def _budgets(ex: Exercise, timeout: float) -> tuple[float, float]:
+    """Time for all the cells together, and for each question's cases."""
+    return 0.4 * timeout, 0.5 * timeout / max(1, len(ex.questions))
+
+
+def grade_notebook(
+    sub: Submission,
+    *,
+    mode: str = "auto",
+    limits: Limits = Limits(),
+    seed: int = HIDDEN_SEED,
+    hide: list[Path] = (),
+    work_dir: Path | None = None,
+) -> NotebookGrade:
+    """Grade one notebook in a sandboxed child process; never raises for a bad notebook."""
+    ex = EXERCISES[sub.exercise]
+    cases = {name: cases_for(name, hidden=True, seed=seed) for name in ex.questions}
+    try:
+        cells = notebook_cells(sub.path)
+    except SubmissionError as exc:
+        results = {n: score_outcomes(n, c, [None] * len(c), reason=str(exc)) for n, c in cases.items()}
+        return NotebookGrade(sub, results, [str(exc)], mode=mode)
+    mode = detect_mode(mode)
+    cells_budget, q_budget = _budgets(ex, limits.timeout)
+    job = {
+        "cells": cells,
+        "cells_budget": cells_budget,
+        "max_values": MAX_VALUES,
+        "max_output": 20000,
+        "questions": [
+            {"name": n, "function": get_question(n).function, "budget": q_budget,
+             "cases": [{"args": [_encode(a) for a in c.args], "kwargs": {k: _encode(v) for k, v in c.kwargs.items()}}
+                       for c in cases[n]]}
+            for n in ex.questions
+        ],
+    }
+    job_dir = Path(tempfile.mkdtemp(prefix="job-", dir=work_dir))
+    try:
+        run = run_job(job, job_dir, mode=mode, limits=limits, hide=list(hide))
+    finally:
+        shutil.rmtree(job_dir, ignore_errors=True)
+    results, notes = _interpret(ex, cases, run)
+    return NotebookGrade(sub, results, notes, mode=mode, seconds=run.seconds)
+
+
+# ---------------------------------------------------------------------------
+# A whole class
+# ---------------------------------------------------------------------------
+
+
+def _safe_name(student: str) -> str:
+    return re.sub(r"[^\w.-]", "_", student) or "_"
+
+
+def _feedback(student: str, grades: list[NotebookGrade], exercises: list[str], ignored: list[tuple[Path, str]],
+              root: Path) -> str:
+    by_ex = {g.submission.exercise: g for g in grades}
+    total = sum(g.score for g in grades)
+    out_of = sum(EXERCISES[e].points for e in exercises)
+    lines = [f"Feedback for {student}: {total:g} / {out_of:g} points", ""]
+    for e in exercises:
+        ex = EXERCISES[e]
+        g = by_ex.get(e)
+        lines.append(f"== Exercise {e}: {ex.title} ({ex.filename}) ==")
+        if g is None:
+            lines += ["not submitted: 0 points", ""]
+            continue
+        lines.append(f"notebook: {g.submission.path.relative_to(root)}; {g.score:g} / {ex.points:g} points")
+        lines += [f"note: {n}" for n in g.notes]
+        for name in ex.questions:
+            lines.append(g.results[name].report(which="visible and hidden").rstrip())
+        lines.append("")
+    for path, why in ignored:
+        lines.append(f"ignored: {path.relative_to(root)}: {why}")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def grade_class(
+    submissions: Path,
+    out_csv: Path,
+    *,
+    jobs: int = 2,
+    limits: Limits = Limits(),
+    mode: str = "auto",
+    seed: int = HIDDEN_SEED,
+    feedback_dir: Path | None = None,
+    exercises: list[str] | None = None,
+    progress: bool = True,
+) -> ClassGrades:
+    """Grade every notebook under ``submissions``; write the CSV and the feedback files.
+
+    Parameters
+    ----------
+    submissions : path
+        The folder of submissions (see the module's description of the layout).
+    out_csv : path
+        The CSV to write: one row per student.
+    jobs : int
+        Notebooks graded at once (each in its own process).
+    limits : Limits
+        Time, memory and file limits of each notebook's process.
+    mode : {"auto", "bwrap", "unshare", "plain"}
+        The sandbox (:func:`grader.sandbox.detect_mode`).
+    seed : int
+        Seed of the hidden cases.
+    feedback_dir : path, optional
+        Where to write ``<student>.txt``; by default ``<out_csv stem>_feedback``
+        next to the CSV.
+    exercises : list of str, optional
+        The exercises to grade (``["01", "06"]``); by default every exercise
+        that at least one notebook was found for.
+    progress : bool
+        Show a progress bar (tqdm) over the notebooks.
+    """
+    from tqdm import tqdm
+
+    start = time.monotonic()
+    if int(jobs) < 1:
+        raise ValueError(f"jobs: received {jobs!r}, expected a whole number >= 1")
+    root = Path(submissions).resolve()
+    out_csv = Path(out_csv).resolve()
+    feedback_dir = Path(feedback_dir).resolve() if feedback_dir else out_csv.with_name(out_csv.stem + "_feedback")
+    subs, ignored, students = discover(root)
+    if exercises is None:
+        exercises = sorted({s.exercise for s in subs})
+    else:
+        unknown = [e for e in exercises if e not in EXERCISES]
+        if unknown:
+            raise ValueError(f"exercises: received {unknown}, expected some of {sorted(EXERCISES)}")
+        exercises = sorted(set(exercises))
+        ignored += [(s.path, f"exercise {s.exercise} is not being graded") for s in subs if s.exercise not in exercises]
+        subs = [s for s in subs if s.exercise in exercises]
+    mode = detect_mode(mode)
+    hide = [root, out_csv.parent, feedback_dir]
+    grades: list[NotebookGrade] = []
+    interrupted = False
+    with tempfile.TemporaryDirectory(prefix="camlib-grade-") as work:
+        pool = ThreadPoolExecutor(max_workers=int(jobs))
+        try:
+            futures = {
+                pool.submit(grade_notebook, s, mode=mode, limits=limits, seed=seed, hide=hide, work_dir=Path(work)): s
+                for s in subs
+            }
+            bar = tqdm(total=len(futures), unit="notebook", desc="grading", disable=not progress)
+            for fut in as_completed(futures):
+                sub = futures[fut]
+                try:
+                    grades.append(fut.result())
+                except Exception as exc:  # a bug of the grader must not lose the other notebooks
+                    grades.append(_failed(sub, f"the grader failed on this notebook: {type(exc).__name__}: {exc}",
+                                          mode))
+                bar.update(1)
+            bar.close()
+        except KeyboardInterrupt:  # Ctrl-C: keep what is graded, write every row anyway
+            interrupted = True
+        finally:
+            pool.shutdown(wait=not interrupted, cancel_futures=True)
+    done = {g.submission for g in grades}
+    grades += [_failed(s, "not graded: the run was interrupted", mode) for s in subs if s not in done]
+    grades.sort(key=lambda g: (g.submission.student, g.submission.exercise))
+
+    questions = [q for e in exercises for q in EXERCISES[e].questions]
+    out_of = round(sum(EXERCISES[e].points for e in exercises), 2)
+    rows = []
+    feedback_dir.mkdir(parents=True, exist_ok=True)
+    for student in students:
+        mine = [g for g in grades if g.submission.student == student]
+        by_ex = {g.submission.exercise: g for g in mine}
+        row: dict = {"student": student}
+        notes = []
+        for e in exercises:
+            g = by_ex.get(e)
+            if g is None:
+                notes.append(f"{e}: not submitted")
+            else:
+                notes += [f"{e}: {n}" for n in g.notes[:1]]
+            for q in EXERCISES[e].questions:
+                row[q] = g.results[q].score if g else 0.0
+        row["total"] = round(sum(row[q] for q in questions), 2)
+        row["out_of"] = out_of
+        row["notes"] = "; ".join(notes)
+        rows.append(row)
+        mine_ignored = [(p, why) for p, why in ignored if _belongs(p, root, student)]
+        (feedback_dir / f"{_safe_name(student)}.txt").write_text(
+            _feedback(student, mine, exercises, mine_ignored, root), encoding="utf-8")
+    out_csv.parent.mkdir(parents=True, exist_ok=True)
+    with open(out_csv, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=["student", *questions, "total", "out_of", "notes"])
+        writer.writeheader()
+        writer.writerows(rows)
+    return ClassGrades(questions, rows, grades, ignored, mode, time.monotonic() - start, out_csv, feedback_dir,
+                       interrupted)
+
+
+def _failed(sub: Submission, why: str, mode: str) -> NotebookGrade:
+    results = {n: score_outcomes(n, cases_for(n), [None] * len(cases_for(n)), reason=why)
+               for n in EXERCISES[sub.exercise].questions}
+    return NotebookGrade(sub, results, [why], mode=mode)
+
+
+def _belongs(path: Path, root: Path, student: str) -> bool:
+    rel = path.relative_to(root)
+    return rel.parts[0] == student or (len(rel.parts) == 1 and rel.name.startswith(student + "_"))

@@ -1,0 +1,340 @@
+"""Running untrusted notebook code in a separate, limited process.
+
+Each submission runs in a child process started by :func:`run_job`, with:
+
+- a wall-clock timeout (the whole process group is killed when it expires);
+- limits set in the child before anything else runs (``resource.setrlimit``):
+  address space (a 3 GiB allocation becomes a ``MemoryError``), CPU seconds,
+  the size of any file written, no core dumps;
+- ``python -I -S``: no user site, no ``.pth`` files, so the editable install
+  of camlib and the grader is not on the path; only the environment's
+  ``site-packages`` (numpy) is added;
+- and, in the strongest mode, a bubblewrap sandbox.
+
+The modes, chosen by :func:`detect_mode` (``"auto"``) or by name:
+
+``bwrap``
+    ``bwrap`` (Debian package ``bubblewrap``) on the path and working. The
+    child sees the file system read-only, with the course checkout's parent
+    folder, the submissions, the output folder, ``/root`` and ``/home``
+    replaced by empty read-only folders (the virtual environment alone is
+    bound back, read-only); ``/tmp`` is a small private tmpfs; only the job
+    folder is writable. No network, its own PID namespace, user ``nobody``.
+    It cannot read ``solutions/``, camlib (the reference answers) or another
+    student's notebook, and cannot write into the checkout.
+``unshare``
+    No working bwrap, but running as root: ``unshare --net`` cuts the
+    network and the child runs as ``nobody`` (uid 65534) with no
+    supplementary groups, so it cannot write into the checkout. It CAN read
+    every world-readable file, ``solutions/`` included.
+``plain``
+    Neither: the limits and the timeout only. The child runs as the calling
+    user and can read and write what that user can. Use it for a student's own
+    laptop, never to grade a class.
+
+>>> detect_mode("plain")
+'plain'
+>>> detect_mode("docker")
+Traceback (most recent call last):
+...
+ValueError: sandbox: received 'docker', expected 'auto', 'bwrap', 'unshare' or 'plain'
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import sysconfig
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["Limits", "RunResult", "MODES", "detect_mode", "mode_description", "run_job", "site_dirs", "CHECKOUT"]
+
+MODES = ("auto", "bwrap", "unshare", "plain")
+
+#: The course checkout: the folder that holds the ``grader`` package.
+CHECKOUT = Path(__file__).resolve().parents[1]
+
+#: Where the job folder appears inside the bwrap sandbox.
+_SANDBOX_JOB = "/tmp/job"
+_NOBODY = 65534
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Resource limits of one submission's process."""
+
+    timeout: float = 60.0
+    memory_mb: int = 2048
+    file_mb: int = 64
+    tmp_mb: int = 64
+
+    @property
+    def cpu_seconds(self) -> int:
+        return int(self.timeout) + 2
+
+
+@dataclass
+class RunResult:
+    """How the child process ended, and what it reported."""
+
+    mode: str
+    returncode: int | None
+    timed_out: bool
+    seconds: float
+    results: dict | None
+    log: str
+
+    def ended(self) -> str:
+        """A sentence on how the process ended, for the feedback ('' if normally)."""
+        if self.timed_out:
+            return f"the notebook's process was stopped after the {self.seconds:.0f} s time limit"
+        rc = self.returncode
+        if rc is not None and rc < 0:
+            sig = -rc
+            names = {signal.SIGXCPU: "the CPU time limit", signal.SIGXFSZ: "the file size limit",
+                     signal.SIGKILL: "a kill (out of memory?)", signal.SIGSEGV: "a crash (segmentation fault)"}
+            why = names.get(sig, "a signal")
+            return f"the notebook's process was killed by {signal.Signals(sig).name} ({why})"
+        if rc not in (0, None):
+            return f"the notebook's process exited with code {rc} (os._exit or a crash?)"
+        if self.results is None or self.results.get("stage") != "done":
+            return "the notebook's process ended before it finished (os._exit?)"
+        return ""
+
+
+def site_dirs() -> list[str]:
+    """The environment's site-packages folders, for the child's ``sys.path``."""
+    paths = []
+    for key in ("purelib", "platlib"):
+        p = sysconfig.get_paths()[key]
+        if p not in paths:
+            paths.append(p)
+    return paths
+
+
+def _bwrap_base(job_dir: Path, hide: list[Path], limits: Limits) -> list[str]:
+    bwrap = shutil.which("bwrap")
+    cmd = [bwrap, "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc"]
+    # /tmp is replaced by a private tmpfs anyway: what lies under it is hidden already.
+    candidates = [Path(p) for p in hide] + [Path("/root"), Path("/home")]
+    hidden = [h for h in _outermost([p for p in candidates if p.exists()]) if not _under(h.resolve(), Path("/tmp"))]
+    for h in hidden:
+        cmd += ["--size", str(1 << 20), "--tmpfs", str(h)]
+    # The interpreter, its standard library and the environment's packages,
+    # bound back read-only where a hidden folder covers them.
+    keep = [Path(sys.prefix), Path(sys.prefix).resolve(), Path(sys.base_prefix).resolve(),
+            Path(os.path.realpath(sys.executable)).parent] + [Path(s).resolve() for s in site_dirs()]
+    for k in _outermost(keep):
+        if any(_under(k, h) for h in hidden):
+            cmd += ["--ro-bind", str(k), str(k)]
+    cmd += ["--size", str(limits.tmp_mb << 20), "--tmpfs", "/tmp", "--bind", str(job_dir), _SANDBOX_JOB]
+    for h in hidden:
+        cmd += ["--remount-ro", str(h)]
+    cmd += [
+        "--unshare-all", "--unshare-user", "--uid", str(_NOBODY), "--gid", str(_NOBODY),
+        "--die-with-parent", "--new-session", "--clearenv",
+        "--setenv", "HOME", "/tmp", "--setenv", "PATH", "/usr/bin:/bin",
+        "--setenv", "OPENBLAS_NUM_THREADS", "1", "--setenv", "OMP_NUM_THREADS", "1",
+        "--setenv", "MKL_NUM_THREADS", "1", "--setenv", "LANG", "C.UTF-8",
+        "--chdir", _SANDBOX_JOB,
+    ]
+    return cmd
+
+
+def _under(p: Path, parent: Path) -> bool:
+    return p == parent or parent in p.parents
+
+
+def _outermost(paths: list[Path]) -> list[Path]:
+    out: list[Path] = []
+    for p in sorted({Path(os.path.abspath(x)) for x in paths}, key=lambda x: len(x.parts)):
+        if not any(_under(p, q) for q in out):
+            out.append(p)
+    return out
+
+
+def default_hidden(extra: list[Path] = ()) -> list[Path]:
+    """The folders a sandboxed child must not see: the checkout's parent, and ``extra``."""
+    base = CHECKOUT.parent if CHECKOUT.parent != Path(CHECKOUT.anchor) else CHECKOUT
+    return _outermost([base, *[Path(e).resolve() for e in extra]])
+
+
+@functools.lru_cache(maxsize=None)
+def _bwrap_works() -> bool:
+    if shutil.which("bwrap") is None:
+        return False
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        cmd = _bwrap_base(Path(d), [], Limits()) + [sys.executable, "-I", "-S", "-c", "print('ok')"]
+        try:
+            p = subprocess.run(cmd, capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.SubprocessError):
+            return False
+        return p.returncode == 0 and p.stdout.strip() == "ok"
+
+
+@functools.lru_cache(maxsize=None)
+def _unshare_works() -> bool:
+    """Root, util-linux's unshare, and an interpreter that user nobody may run."""
+    if not (hasattr(os, "geteuid") and os.geteuid() == 0 and shutil.which("unshare")):
+        return False
+    cmd = [sys.executable, "-I", "-S", "-c", _launcher(Limits(), drop_groups=True),
+           shutil.which("unshare"), "--net", "--setgid", str(_NOBODY), "--setuid", str(_NOBODY), "--",
+           sys.executable, "-I", "-S", "-c", "print('ok')"]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=30, cwd="/")
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return p.returncode == 0 and p.stdout.strip() == "ok"
+
+
+def detect_mode(requested: str = "auto") -> str:
+    """The sandbox mode to use: ``requested``, or the strongest available for ``"auto"``.
+
+    Raises ValueError for an unknown mode, or a requested mode that is not
+    available here.
+    """
+    if requested not in MODES:
+        raise ValueError(
+            f"sandbox: received {requested!r}, expected 'auto', 'bwrap', 'unshare' or 'plain'"
+        )
+    can_unshare = _unshare_works()
+    if requested == "auto":
+        if _bwrap_works():
+            return "bwrap"
+        return "unshare" if can_unshare else "plain"
+    if requested == "bwrap" and not _bwrap_works():
+        raise ValueError("sandbox: received 'bwrap', but bwrap is not installed or does not work here "
+                         "(Debian: apt-get install bubblewrap)")
+    if requested == "unshare" and not can_unshare:
+        raise ValueError("sandbox: received 'unshare', which needs root, util-linux's unshare and "
+                         "an interpreter that user nobody may run")
+    return requested
+
+
+def mode_description(mode: str) -> str:
+    """One line on what a mode protects, for the grading summary."""
+    return {
+        "bwrap": "bwrap: no network; checkout, solutions, camlib and other submissions hidden; read-only file system",
+        "unshare": "unshare: no network, runs as nobody (cannot write the checkout) but CAN READ solutions/ - "
+                   "install bubblewrap to hide them",
+        "plain": "plain: time and memory limits only - the notebooks can read and write your files; "
+                 "install bubblewrap (and run as root) to grade a class",
+    }[mode]
+
+
+def _launcher(limits: Limits, drop_groups: bool) -> str:
+    """Python code that sets the limits, then replaces itself with the command in argv."""
+    mem = limits.memory_mb << 20
+    fsize = limits.file_mb << 20
+    return (
+        "import os, resource, sys\n"
+        f"resource.setrlimit(resource.RLIMIT_AS, ({mem}, {mem}))\n"
+        f"resource.setrlimit(resource.RLIMIT_CPU, ({limits.cpu_seconds}, {limits.cpu_seconds + 1}))\n"
+        f"resource.setrlimit(resource.RLIMIT_FSIZE, ({fsize}, {fsize}))\n"
+        "resource.setrlimit(resource.RLIMIT_CORE, (0, 0))\n"
+        + ("os.setgroups([])\n" if drop_groups else "")
+        + "os.execv(sys.argv[1], sys.argv[1:])\n"
+    )
+
+
+def run_job(job: dict, job_dir: Path, *, mode: str, limits: Limits, hide: list[Path] = ()) -> RunResult:
+    """Run one job (see :mod:`grader._runner`) in a limited child process and wait for it.
+
+    ``job`` is written to ``job_dir/job.json`` for the child, which writes
+    ``job_dir/results.json``. ``hide`` lists folders the child must not see
+    (bwrap mode), besides the checkout's parent.
+    """
+    job_dir = Path(job_dir).resolve()
+    job_dir.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(Path(__file__).with_name("_runner.py"), job_dir / "runner.py")
+    job = dict(job, site=site_dirs())
+    (job_dir / "job.json").write_text(json.dumps(job), encoding="utf-8")
+    python = sys.executable
+    if mode == "bwrap":
+        inner = _SANDBOX_JOB
+        cmd = _bwrap_base(job_dir, default_hidden(list(hide)), limits)
+    elif mode == "unshare":
+        inner = str(job_dir)
+        os.chmod(job_dir, 0o777)
+        for f in job_dir.iterdir():
+            os.chmod(f, 0o666)
+        cmd = [shutil.which("unshare"), "--net", "--setgid", str(_NOBODY), "--setuid", str(_NOBODY), "--"]
+    elif mode == "plain":
+        inner = str(job_dir)
+        cmd = []
+    else:
+        raise ValueError(f"mode: received {mode!r}, expected 'bwrap', 'unshare' or 'plain' (use detect_mode)")
+    cmd += [python, "-I", "-S", f"{inner}/runner.py", inner]
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(job_dir), "LANG": "C.UTF-8",
+           "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    launcher = [python, "-I", "-S", "-c", _launcher(limits, drop_groups=(mode == "unshare"))]
+    log_path = job_dir / "process.log"
+    start = time.monotonic()
+    timed_out = False
+    with open(log_path, "wb") as log:
+        proc = subprocess.Popen(
+            launcher + cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+            cwd=str(job_dir), env=env, start_new_session=True, close_fds=True,
+        )
+        try:
+            proc.wait(timeout=limits.timeout)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+            _kill_group(proc)
+        finally:
+            # Also when the child ended normally: anything it started in its group goes too.
+            _kill_group(proc)
+    seconds = time.monotonic() - start
+    return RunResult(mode, proc.returncode, timed_out, seconds, _read_results(job_dir / "results.json"),
+                     _tail(log_path))
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
+
+
+def _open_regular(path: Path):
+    """Open a file the child wrote, refusing symbolic links and anything but a regular file."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise OSError(f"{path} is not a regular file")
+    return os.fdopen(fd, "rb")
+
+
+def _tail(path: Path, n: int = 2000) -> str:
+    try:
+        with _open_regular(path) as fh:
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(0, size - n))
+            return fh.read().decode("utf-8", "replace")
+    except OSError:
+        return ""
+
+
+def _read_results(path: Path, max_bytes: int = 64 << 20) -> dict | None:
+    """The child's results, or None if missing, too large, not a regular file or not a JSON object."""
+    try:
+        with _open_regular(path) as fh:
+            raw = fh.read(max_bytes + 1)
+        if len(raw) > max_bytes:
+            return None
+        data = json.loads(raw.decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+    return data if isinstance(data, dict) else None
