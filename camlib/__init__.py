@@ -101,9 +101,17 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
+# Submodules reachable as attributes (``camlib.symbolic``) without an import.
+_SUBMODULES = ("symbolic", "notation", "plotting", "calibration")
+
+
 def __getattr__(name: str):
     module = _EXPORTS.get(name)
     if module is None:
+        if name in _SUBMODULES:
+            value = importlib.import_module(f"camlib.{name}")
+            globals()[name] = value
+            return value
         raise AttributeError(f"module 'camlib' has no attribute {name!r}")
     value = getattr(importlib.import_module(f"camlib.{module}"), name)
     globals()[name] = value

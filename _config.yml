@@ -1,0 +1,76 @@
+# The Pinhole Camera course: Jupyter Book 1.x configuration.
+# Build from the repository root with `make book`
+# (jupyter-book build . -W -n --keep-going): warnings are errors.
+title: The Pinhole Camera
+author: The Pinhole Camera course authors
+copyright: "2026"
+logo: ""
+
+# Notebooks are committed executed and checked by strict nbval (make test):
+# the build only renders them.
+execute:
+  execute_notebooks: "off"
+
+# Only the pages listed in _toc.yml are sources. Everything else under the
+# root is excluded explicitly, so that nothing else is built or published:
+# solutions/ above all (the instructor notebooks), but also the student
+# notebooks (exercises/ is generated from solutions/ and handed out through
+# the repository, not the site), the library, the tests and the tooling.
+only_build_toc_files: true
+exclude_patterns:
+  - solutions
+  - solutions/**
+  - exercises
+  - exercises/**
+  - .venv
+  - .venv/**
+  - _build
+  - _build/**
+  - README.md
+  - CONTRIBUTING.md
+  - BENCHMARKS.md
+  - data/**
+  - bench/**
+  - tests/**
+  - camlib/**
+  - grader/**
+  - scripts/**
+  - .ci/**
+  - .pytest_cache/**
+  - "**/.pytest_cache/**"
+  - .hypothesis/**
+  - "**/.ipynb_checkpoints/**"
+  - .ipynb_checkpoints/**
+  - .git/**
+  - "*.egg-info/**"
+  - book/_helpers/**
+
+parse:
+  myst_enable_extensions:
+    - amsmath
+    - dollarmath
+    - colon_fence
+    - deflist
+
+html:
+  use_issues_button: false
+  use_repository_button: false
+  use_download_button: false
+  home_page_in_navbar: true
+
+launch_buttons:
+  notebook_interface: classic
+  thebe: false
+
+latex:
+  latex_documents:
+    targetname: pinhole-camera.tex
+
+sphinx:
+  # MathJax bundled with the site: math renders with no network access.
+  extra_extensions:
+    - sphinx-mathjax-offline
+  config:
+    nb_execution_mode: "off"
+    html_show_copyright: true
+    suppress_warnings: []

@@ -1,0 +1,557 @@
+"""Figures for the book and the command line (matplotlib).
+
+camlib's core never imports this module: matplotlib is needed only here.
+Each function draws one figure of the course and returns a matplotlib
+``Figure`` that is not registered with pyplot: in a notebook, a chapter shows
+it in one call, as the value of the cell (once, whatever the backend), and a
+script saves it with ``fig.savefig(...)``.
+
+>>> fig = pinhole_side_view()
+>>> len(fig.axes)
+1
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validate import as_matrix, as_positive, as_vector
+
+__all__ = ["pinhole_side_view", "camera_sensor_image", "look_at", "terrain_and_camera"]
+
+
+def _new_axes(ax, figsize, projection=None):
+    # A Figure outside pyplot's state: a notebook shows it once, as the value
+    # of the cell, and nothing keeps it alive after use.
+    import matplotlib.pyplot  # noqa: F401  (loads the backend, which registers the notebook display)
+    from matplotlib.figure import Figure
+
+    if ax is not None:
+        return ax.figure, ax
+    fig = Figure(figsize=figsize, layout="tight")
+    ax = fig.add_subplot(111, projection=projection)
+    return fig, ax
+
+
+def pinhole_side_view(f: float = 1.0, point=(0.0, 1.2, 3.0), *, ax=None):
+    """Side view (the y-z plane) of the perspective projection E1.
+
+    The focal point O at the origin, the optical axis Z_c to the right, Y_c
+    downwards as on the slides, the image plane z = f in front of O (the
+    virtual image plane) and z = -f behind it (where a physical sensor sits,
+    with the image upside down), and the ray from a point through O.
+
+    Parameters
+    ----------
+    f : float
+        Focal length (any unit, > 0).
+    point : (float, float, float)
+        The point ``(x_c, y_c, z_c)``, ``z_c > f``; only y and z are drawn.
+    ax : matplotlib Axes, optional
+        Draw into these axes instead of a new figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    f = as_positive(f, "f")
+    p = as_vector(point, 3, "point", column_ok=False)
+    y, z = p[1], p[2]
+    if z <= f:
+        raise ValueError(f"point: received z_c = {z!r}, expected z_c > f = {f!r}")
+    fig, ax = _new_axes(ax, (6.4, 3.4))
+    yp = f * y / z
+    span = max(abs(y), 1.5 * f) * 1.15
+    ax.axhline(0, color="0.6", lw=0.8)
+    ax.annotate("", xy=(z * 1.15, 0), xytext=(-1.4 * f, 0),
+                arrowprops=dict(arrowstyle="->", color="0.3"))
+    ax.text(z * 1.15, -0.06 * span, r"$Z_c$", ha="right", va="bottom")
+    ax.annotate("", xy=(0, 0.45 * span), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="0.3"))
+    ax.text(0.04 * z, 0.45 * span, r"$Y_c$ (down)", va="center")
+    for zz, label, style in ((f, "virtual image plane $z = f$", "-"), (-f, "physical sensor $z = -f$", "--")):
+        ax.plot([zz, zz], [-span, span], style, color="tab:blue", lw=1.5)
+        ax.text(zz, -span, label, ha="center", va="bottom", fontsize=8, color="tab:blue")
+    ax.plot([-f, z], [-yp, y], color="tab:orange", lw=1.2)
+    ax.plot([z], [y], "o", color="tab:red")
+    ax.text(z, y, r"  $(y_c, z_c)$", va="center")
+    ax.plot([f], [yp], "o", color="tab:green")
+    ax.text(f, yp, r"  $y_p = f\,y_c / z_c$", va="top", fontsize=9)
+    ax.plot([-f], [-yp], "o", color="0.4")
+    ax.plot([0], [0], "ko")
+    ax.text(0, 0, "O  ", ha="right", va="bottom")
+    ax.set_xlim(-1.6 * f, z * 1.2)
+    ax.set_ylim(span * 1.05, -span * 1.05)  # Y_c points down
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    return fig
+
+
+def camera_sensor_image(s_w: float = 1.6, s_h: float = 1.2, c=(0.06, -0.04), i_w: int = 8, i_h: int = 6, *, ax=None):
+    """The sensor frame (E3) and the image frame (E4) drawn on the sensor.
+
+    The sensor rectangle with its centre O_s and axes X_s, Y_s (one unit is
+    the sensor's width or height), the principal point C, the pixel grid and
+    the image origin O_i at the top-left corner, with the pixel centres
+    (where OpenCV puts whole numbers).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    s_w, s_h = as_positive(s_w, "s_w"), as_positive(s_h, "s_h")
+    c = as_vector(c, 2, "c", column_ok=False)
+    fig, ax = _new_axes(ax, (6.4, 4.2))
+    x0, y0 = -s_w / 2, -s_h / 2
+    for k in range(i_w + 1):
+        ax.plot([x0 + k * s_w / i_w] * 2, [y0, -y0], color="0.85", lw=0.8)
+    for k in range(i_h + 1):
+        ax.plot([x0, -x0], [y0 + k * s_h / i_h] * 2, color="0.85", lw=0.8)
+    ax.plot([x0, -x0, -x0, x0, x0], [y0, y0, -y0, -y0, y0], color="tab:blue", lw=1.5)
+    cu = x0 + (np.arange(i_w) + 0.5) * s_w / i_w
+    cv = y0 + (np.arange(i_h) + 0.5) * s_h / i_h
+    gx, gy = np.meshgrid(cu, cv)
+    ax.plot(gx.ravel(), gy.ravel(), ".", color="0.55", ms=3)
+    ax.annotate("", xy=(0.3 * s_w, 0), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="tab:blue"))
+    ax.annotate("", xy=(0, 0.3 * s_h), xytext=(0, 0), arrowprops=dict(arrowstyle="->", color="tab:blue"))
+    ax.text(0.3 * s_w, 0, r" $X_s$", va="center", color="tab:blue")
+    ax.text(0, 0.3 * s_h, r"$Y_s$", ha="center", va="top", color="tab:blue")
+    ax.plot([0], [0], "o", color="tab:blue")
+    ax.text(0, 0, r"$O_s$ ", ha="right", va="bottom", color="tab:blue")
+    ax.plot([c[0] * s_w], [c[1] * s_h], "x", color="tab:red", ms=8)
+    ax.text(c[0] * s_w, c[1] * s_h, r"  $C = (c_x, c_y)$", color="tab:red", va="bottom")
+    ax.annotate("", xy=(x0 + 0.25 * s_w, y0), xytext=(x0, y0), arrowprops=dict(arrowstyle="->", color="tab:green"))
+    ax.annotate("", xy=(x0, y0 + 0.25 * s_h), xytext=(x0, y0), arrowprops=dict(arrowstyle="->", color="tab:green"))
+    ax.text(x0 + 0.25 * s_w, y0, r" $u$", color="tab:green", va="center")
+    ax.text(x0, y0 + 0.25 * s_h, r"$v$", color="tab:green", ha="right", va="top")
+    ax.text(x0, y0, r"$O_i$ ", color="tab:green", ha="right", va="bottom")
+    ax.set_xlim(x0 * 1.25, -x0 * 1.25)
+    ax.set_ylim(-y0 * 1.25, y0 * 1.25)  # image axes point down
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    return fig
+
+
+def _draw_frame(ax, origin, axes, labels, color, length):
+    o = np.asarray(origin, dtype=float)
+    for vec, label in zip(axes, labels):
+        e = o + length * np.asarray(vec, dtype=float)
+        ax.plot(*zip(o, e), color=color, lw=2)
+        ax.text(*e, label, color=color)
+
+
+def look_at(centre, target, up=(0.0, 0.0, 1.0)):
+    """The pose (R, t), terrain -> camera, of a camera at ``centre`` looking at ``target``.
+
+    Z_c points from the centre to the target, X_c to the right and Y_c down
+    (as on the slides), with ``up`` the terrain's vertical.
+
+    >>> R, t = look_at((0.0, -5.0, 0.0), (0.0, 0.0, 0.0))
+    >>> (R @ [0.0, 0.0, 0.0] + t).round(12) + 0.0   # the target is straight ahead
+    array([0., 0., 5.])
+    """
+    c = as_vector(centre, 3, "centre", column_ok=False)
+    z = as_vector(target, 3, "target", column_ok=False) - c
+    if np.linalg.norm(z) == 0:
+        raise ValueError("target: received the centre itself, expected a different point")
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, as_vector(up, 3, "up", column_ok=False))
+    if np.linalg.norm(x) < 1e-12:
+        raise ValueError("up: received a direction parallel to the line of sight, expected another")
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.vstack([x, y, z])
+    return R, -R @ c
+
+
+def terrain_and_camera(R=None, t=None, *, length: float = 1.0, ax=None):
+    """The terrain frame and a camera frame placed by the pose (R, t), in 3D.
+
+    ``R`` and ``t`` map terrain coordinates to camera coordinates
+    (``X_c = R X_t + t``), so the camera's centre in the terrain frame is
+    ``-R^T t`` and its axes are the rows of ``R``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if R is None and t is None:
+        R, t = look_at(centre=(3.0, -4.0, 2.5), target=(0.0, 0.0, 0.0))
+    elif R is None or t is None:
+        raise ValueError("R, t: received only one of them, expected both or neither")
+    R = as_matrix(R, (3, 3), "R")
+    t = as_vector(t, 3, "t")
+    fig, ax = _new_axes(ax, (5.6, 4.6), projection="3d")
+    _draw_frame(ax, (0, 0, 0), np.eye(3), ["$X_t$", "$Y_t$", "$Z_t$"], "tab:blue", length)
+    centre = -R.T @ t
+    _draw_frame(ax, centre, R, ["$X_c$", "$Y_c$", "$Z_c$"], "tab:orange", 0.8 * length)
+    ax.plot(*zip(centre, centre + 1.2 * np.linalg.norm(centre) * R[2]), ":", color="tab:orange", lw=1)
+    ax.text(0, 0, 0, "$O_t$  ", color="tab:blue", ha="right")
+    ax.text(*centre, "$O_c$  ", color="tab:orange", ha="right")
+    pts = np.vstack([np.zeros(3), centre, centre + 0.8 * length * R, length * np.eye(3)])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    mid, half = (lo + hi) / 2, (hi - lo).max() / 2 + 0.2
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=25, azim=-35)
+    ax.set_xlabel("x_t")
+    ax.set_ylabel("y_t")
+    ax.set_zlabel("z_t")
+    return fig
+
+
+# ---------------------------------------------------------------------------
+# Calibration figures: per-view errors, poses, residuals, detected corners.
+# (Used by ``camlib calibrate --plot-errors/--plot-poses`` and the chapters.)
+# ---------------------------------------------------------------------------
+
+__all__ += ["plot_per_view_errors", "plot_camera_poses", "plot_reprojection_residuals", "plot_detected_corners"]
+
+
+def _view_labels(n: int, names) -> list:
+    if names is None:
+        return [str(i) for i in range(n)]
+    names = [str(s) for s in names]
+    if len(names) != n:
+        raise ValueError(f"names: received {len(names)} names, expected one per view ({n})")
+    return names
+
+
+def plot_per_view_errors(result=None, *, errors=None, names=None, rms=None, ax=None):
+    """Bar chart of the RMS reprojection error of each view, in pixels.
+
+    The overall RMS is drawn as a line; the worst view is highlighted, since
+    it is the first one to inspect (a blurred photo, a wrongly ordered board).
+
+    Parameters
+    ----------
+    result : CalibrationResult, optional
+        Takes ``per_view_rms``, ``view_names`` and ``rms`` from it.
+    errors : (V,) array_like, optional
+        Per-view RMS errors in pixels, instead of ``result``.
+    names : list of str, optional
+        One label per view (default: the result's view names, or 0, 1, ...).
+    rms : float, optional
+        The overall RMS line (default: the result's, or the RMS of ``errors``
+        weighted equally).
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> fig = plot_per_view_errors(errors=[0.2, 0.3, 0.25])
+    >>> [t.get_text() for t in fig.axes[0].get_xticklabels()]
+    ['0', '1', '2']
+    """
+    if result is not None:
+        errors = result.per_view_rms if errors is None else errors
+        names = getattr(result, "view_names", None) if names is None else names
+        rms = result.rms if rms is None else rms
+    if errors is None:
+        raise ValueError("errors: received None and no result, expected per-view RMS errors")
+    e = np.asarray(errors, dtype=np.float64).ravel() if np.ndim(errors) <= 2 else None
+    if e is None:
+        raise ValueError(f"errors: received an array of shape {np.shape(errors)}, expected (V,)")
+    e = as_vector(e, e.size, "errors")
+    if e.size == 0:
+        raise ValueError("errors: received no views, expected at least one")
+    labels = _view_labels(e.size, names)
+    if rms is None:
+        rms = float(np.sqrt(np.mean(e ** 2)))
+    fig, ax = _new_axes(ax, (max(4.0, 0.45 * e.size + 1.5), 3.4))
+    worst = int(np.argmax(e))
+    colours = ["tab:blue"] * e.size
+    colours[worst] = "tab:red"
+    x = np.arange(e.size)
+    ax.bar(x, e, color=colours)
+    ax.axhline(rms, color="0.3", ls="--", lw=1, label=f"overall RMS {rms:.3f} px")
+    ax.legend(fontsize=8, loc="upper right", framealpha=0.9)
+    ax.set_xticks(x)
+    ax.set_xticklabels(labels, rotation=60 if max(len(s) for s in labels) > 3 else 0, ha="right" if
+                       max(len(s) for s in labels) > 3 else "center", fontsize=8)
+    ax.set_xlabel("view")
+    ax.set_ylabel("RMS reprojection error (px)")
+    ax.set_title("Reprojection error per view")
+    ax.set_ylim(0, 1.3 * max(float(e.max()), float(rms)))
+    return fig
+
+
+def _board_outline(pattern, square) -> np.ndarray:
+    cols, rows = pattern
+    lo = -square
+    return np.array([[lo, lo, 0], [cols * square, lo, 0], [cols * square, rows * square, 0],
+                     [lo, rows * square, 0], [lo, lo, 0]], dtype=np.float64)
+
+
+def _frustum(K, image_size, depth) -> np.ndarray:
+    """The image's four corners at ``depth`` along the camera's z, camera frame, (4, 3)."""
+    w, h = image_size
+    px = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]])
+    Kinv = np.linalg.inv(K)
+    rays = np.c_[px, np.ones(4)] @ Kinv.T
+    return rays * depth
+
+
+def _rotvec(v) -> np.ndarray:
+    from camlib.rotation import rodrigues
+
+    return rodrigues(np.asarray(v, dtype=np.float64).reshape(3))
+
+
+def plot_camera_poses(result=None, *, R=None, t=None, K=None, image_size=None, pattern=(9, 6),
+                      square=None, frame="camera", names=None, ax=None):
+    """The estimated poses in 3D: boards seen from the camera, or cameras around the board.
+
+    Drawn with the camera frame's axes as in the course (X right, Y down,
+    Z forward), displayed with Y pointing down the screen.
+
+    Parameters
+    ----------
+    result : CalibrationResult, optional
+        Takes ``rvecs``, ``tvecs``, ``K``, ``image_size`` and view names.
+    R, t : (V, 3, 3) and (V, 3) array_like, optional
+        Poses target -> camera, instead of ``result``.
+    K, image_size : optional
+        For the camera's viewing pyramid (default: a 60-degree square pyramid).
+    pattern : (int, int)
+        The board's inner corners (cols, rows); its outline is drawn one square
+        beyond them.
+    square : float, optional
+        The side of a square in the unit of ``t``; by default a tenth of the
+        median camera-board distance divided by the board's width, which only
+        sizes the drawing.
+    frame : {"camera", "board"}
+        ``"camera"``: the camera at the origin and every board where it was
+        seen. ``"board"``: the board at the origin and every camera position
+        :math:`C_i = -R_i^T t_i` with its pyramid.
+    names : list of str, optional
+        Labels of the views.
+    ax : matplotlib 3D Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> R = np.stack([np.eye(3)] * 2)
+    >>> fig = plot_camera_poses(R=R, t=[[-0.1, -0.06, 0.5], [0.0, -0.06, 0.6]], square=0.025)
+    >>> len(fig.axes)
+    1
+    """
+    if frame not in ("camera", "board"):
+        raise ValueError(f"frame: received {frame!r}, expected 'camera' or 'board'")
+    if result is not None:
+        R = np.stack([_rotvec(r) for r in result.rvecs]) if R is None else R
+        t = result.tvecs if t is None else t
+        K = result.K if K is None else K
+        image_size = result.image_size if image_size is None else image_size
+        names = getattr(result, "view_names", None) if names is None else names
+    if R is None or t is None:
+        raise ValueError("R, t: received None and no result, expected the poses of the views")
+    t = np.asarray(t, dtype=np.float64)
+    if t.ndim != 2 or t.shape[1] != 3:
+        raise ValueError(f"t: received an array of shape {t.shape}, expected (V, 3)")
+    R = as_matrix(R, (len(t), 3, 3), "R")
+    labels = _view_labels(len(t), names)
+    cols, rows = pattern
+    dist = float(np.median(np.linalg.norm(t, axis=1)))
+    if square is None:
+        square = 0.1 * dist / max(cols, 1)
+    square = as_positive(square, "square")
+    if K is None:
+        K = np.array([[1.0, 0, 0.5], [0, 1.0, 0.5], [0, 0, 1]])
+        image_size = (1, 1)
+    K = as_matrix(K, (3, 3), "K")
+    if image_size is None:
+        image_size = (2 * K[0, 2] + 1, 2 * K[1, 2] + 1)
+
+    names_given = names is not None and len(t) <= 20
+    fig, ax = _new_axes(ax, (7.2, 5.6), projection="3d")
+    import matplotlib
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    cmap = matplotlib.colormaps["viridis"]
+
+    def show(P):  # camera-style coordinates (X right, Y down, Z forward) -> plot axes
+        P = np.asarray(P)
+        return P[..., 0], P[..., 2], -P[..., 1]
+
+    outline = _board_outline((cols, rows), square)
+    pyramid_depth = 0.25 * dist
+    pts = []
+    if frame == "camera":
+        corners = _frustum(K, image_size, pyramid_depth)
+        _draw_pyramid(ax, show, np.zeros(3), corners, "k")
+        pts.append(np.zeros((1, 3)))
+        pts.append(corners)
+        for i, (Ri, ti) in enumerate(zip(R, t)):
+            board = outline @ Ri.T + ti
+            colour = cmap(i / max(1, len(t) - 1))
+            ax.add_collection3d(Poly3DCollection([np.stack(show(board[:4]), axis=-1)],
+                                                 facecolor=colour, alpha=0.25, edgecolor="none"))
+            ax.plot(*show(board), color=colour, lw=1.3, label=f"{i}: {labels[i]}" if names_given else None)
+            ax.text(*show(board[0]), str(i), fontsize=7, color=colour)
+            pts.append(board)
+        ax.set_title("Boards in the camera frame")
+    else:
+        ax.add_collection3d(Poly3DCollection([np.stack(show(outline[:4]), axis=-1)],
+                                             facecolor="0.5", alpha=0.3, edgecolor="none"))
+        ax.plot(*show(outline), color="k", lw=2)
+        pts.append(outline)
+        corners_cam = _frustum(K, image_size, pyramid_depth)
+        for i, (Ri, ti) in enumerate(zip(R, t)):
+            centre = -Ri.T @ ti
+            corners = (corners_cam - ti) @ Ri  # camera -> board frame: R^T (p - t)
+            colour = cmap(i / max(1, len(t) - 1))
+            _draw_pyramid(ax, show, centre, corners, colour, label=f"{i}: {labels[i]}" if names_given else None)
+            ax.text(*show(centre), str(i), fontsize=7, color=colour)
+            pts.extend([centre[None], corners])
+        ax.set_title("Cameras around the board")
+    allp = np.concatenate([np.atleast_2d(p) for p in pts])
+    xs, ys, zs = show(allp)
+    mid = np.array([xs.max() + xs.min(), ys.max() + ys.min(), zs.max() + zs.min()]) / 2
+    half = 0.5 * max(np.ptp(xs), np.ptp(ys), np.ptp(zs), 1e-9)
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=20, azim=-65)
+    sub = "c" if frame == "camera" else "b"
+    ax.set_xlabel(f"$X_{sub}$ (right)")
+    ax.set_ylabel(f"$Z_{sub}$ (forward)")
+    ax.set_zlabel(f"$-Y_{sub}$ (up)")
+    if names_given:
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
+    return fig
+
+
+def _draw_pyramid(ax, show, apex, corners, colour, label=None):
+    for c in corners:
+        ax.plot(*show(np.stack([apex, c])), color=colour, lw=0.8)
+    ring = np.vstack([corners, corners[:1]])
+    ax.plot(*show(ring), color=colour, lw=1.2, label=label)
+    # the image's top edge, thicker: shows which way is up
+    ax.plot(*show(corners[:2]), color=colour, lw=2.5)
+
+
+def plot_reprojection_residuals(result=None, *, residuals=None, names=None, ax=None):
+    """Scatter of every residual (projected minus detected pixel), coloured by view.
+
+    A round cloud centred on zero means the model fits; a structure (a ring,
+    a streak, one view apart) means it does not.
+
+    Parameters
+    ----------
+    result : CalibrationResult, optional
+        Takes ``residuals`` and view names from it.
+    residuals : list of (N_i, 2) arrays, optional
+        Instead of ``result``.
+    names : list of str, optional
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> fig = plot_reprojection_residuals(residuals=[rng.normal(0, 0.2, (54, 2))] * 2)
+    >>> fig.axes[0].get_xlabel()
+    'u residual (px)'
+    """
+    if result is not None and residuals is None:
+        residuals = result.residuals
+        names = getattr(result, "view_names", None) if names is None else names
+    if residuals is None:
+        raise ValueError("residuals: received None, expected one (N, 2) array per view "
+                         "(a CalibrationResult with residuals)")
+    from ._validate import as_points
+
+    res = [as_points(r, 2, f"residuals[{i}]").reshape(-1, 2) for i, r in enumerate(residuals)]
+    if not res:
+        raise ValueError("residuals: received no views, expected at least one")
+    labels = _view_labels(len(res), names)
+    fig, ax = _new_axes(ax, (4.8, 4.4))
+    import matplotlib
+
+    cmap = matplotlib.colormaps["viridis"]
+    for i, r in enumerate(res):
+        ax.scatter(r[:, 0], r[:, 1], s=6, color=cmap(i / max(1, len(res) - 1)), label=labels[i])
+    allr = np.concatenate(res)
+    rms = float(np.sqrt(np.mean(np.sum(allr ** 2, axis=1))))
+    circle = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(rms * np.cos(circle), rms * np.sin(circle), "k--", lw=1, label=f"RMS {rms:.3f} px")
+    lim = 1.1 * max(float(np.abs(allr).max()), rms)
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(lim, -lim)  # v down, as in the image
+    ax.set_aspect("equal")
+    ax.axhline(0, color="0.7", lw=0.6)
+    ax.axvline(0, color="0.7", lw=0.6)
+    ax.set_xlabel("u residual (px)")
+    ax.set_ylabel("v residual (px)")
+    ax.set_title("Reprojection residuals")
+    if len(res) <= 15:
+        ax.legend(fontsize=6, loc="upper right", ncol=2)
+    return fig
+
+
+def plot_detected_corners(image, corners, pattern=None, *, truth=None, ax=None):
+    """An image with its detected chessboard corners (and, optionally, the true ones).
+
+    Corner 0 is ringed and the first row joined, so that the order OpenCV
+    chose is visible.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) array
+        Grey or BGR (OpenCV's order), as ``cv2.imread`` gives it.
+    corners : (N, 2) array_like
+        Pixels (OpenCV's convention: pixel centres at whole numbers).
+    pattern : (int, int), optional
+        (cols, rows): draws the first row.
+    truth : (N, 2) array_like, optional
+        True corners, drawn as crosses.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Examples
+    --------
+    >>> fig = plot_detected_corners(np.zeros((48, 64), np.uint8), [[10.0, 10.0], [20.0, 10.0]])
+    >>> [float(v) for v in fig.axes[0].get_xlim()]
+    [-0.5, 63.5]
+    """
+    img = np.asarray(image)
+    if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] not in (3, 4)):
+        raise ValueError(f"image: received an array of shape {img.shape}, expected (H, W) or (H, W, 3)")
+    from ._validate import as_points
+
+    c = as_points(corners, 2, "corners").reshape(-1, 2)
+    h, w = img.shape[:2]
+    fig, ax = _new_axes(ax, (6.4, 6.4 * h / w + 0.4))
+    if img.ndim == 3:
+        ax.imshow(img[:, :, 2::-1] if img.shape[2] == 3 else img[:, :, [2, 1, 0]])
+    else:
+        ax.imshow(img, cmap="gray", vmin=0, vmax=255 if img.dtype == np.uint8 else None)
+    # imshow's extent puts pixel centres at whole numbers, as OpenCV does
+    ax.plot(c[:, 0], c[:, 1], "o", ms=3, mfc="none", color="tab:red", label="detected")
+    ax.plot(c[0, 0], c[0, 1], "o", ms=9, mfc="none", color="tab:orange", label="corner 0")
+    if pattern is not None:
+        cols = int(pattern[0])
+        ax.plot(c[:cols, 0], c[:cols, 1], "-", color="tab:orange", lw=1)
+    if truth is not None:
+        tr = as_matrix(truth, c.shape, "truth")
+        ax.plot(tr[:, 0], tr[:, 1], "x", ms=4, color="tab:cyan", label="truth")
+    ax.set_xlim(-0.5, w - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
+    ax.set_axis_off()
+    ax.legend(fontsize=7, loc="lower right")
+    return fig
