@@ -96,6 +96,10 @@ _EXPORTS = {
     # calibration
     "calibrate": "calibration",
     "CalibrationResult": "calibration",
+    "find_corners": "calibration.detect",
+    "detect_boards": "calibration.detect",
+    "render_chessboard": "calibration.synthetic",
+    "synthetic_calibration_set": "calibration.synthetic",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -1,0 +1,389 @@
+"""Chessboard corners in images, through OpenCV's detectors.
+
+Calibration from photographs starts here: find the inner corners of a
+chessboard in each image, to sub-pixel accuracy, and pair them with the
+board's model points. Two detectors of OpenCV are offered:
+
+``"classic"``
+    ``cv2.findChessboardCorners`` (adaptive threshold and quadrilaterals),
+    then ``cv2.cornerSubPix`` (the gradient of the image is orthogonal to the
+    vector from the corner to any nearby point on an edge). This is what
+    OpenCV's own calibration sample does, and it finds the board in all 13 of
+    OpenCV's ``left*.jpg`` photos.
+``"sb"``
+    ``cv2.findChessboardCornersSB`` (a localised Radon transform), sub-pixel
+    by construction; it is more accurate on clean, sharp images but missed
+    two of those 13 photos (``left04``, ``left05``) in OpenCV 5.1.
+
+Pixels follow OpenCV's convention, as all of camlib: the centre of the
+top-left pixel is (0, 0). OpenCV 4.x returns corners as ``(N, 1, 2)`` and
+5.x as ``(N, 2)``; both are reshaped to ``(N, 2)`` float64 here.
+
+A view in which the board is not found is not an error: :func:`detect_boards`
+reports it, with the reason, and goes on with the others.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from camlib._validate import _describe, as_positive
+
+__all__ = ["find_corners", "detect_boards", "BoardDetections", "parse_pattern", "board_points"]
+
+#: The reasons :func:`detect_boards` gives for a view it skips.
+REASON_NOT_FOUND = "board not found"
+REASON_UNREADABLE = "unreadable file"
+
+
+def parse_pattern(pattern) -> tuple[int, int]:
+    """Return a chessboard pattern as ``(columns, rows)`` of inner corners.
+
+    Parameters
+    ----------
+    pattern : tuple of two ints or str
+        ``(columns, rows)`` of *inner* corners, as OpenCV's ``patternSize``
+        (points per row, points per column), or a string ``"9x6"``.
+
+    Returns
+    -------
+    (int, int)
+        Columns and rows, each at least 2.
+
+    Raises
+    ------
+    ValueError
+        For anything else, naming what was received.
+
+    Examples
+    --------
+    >>> parse_pattern("9x6")
+    (9, 6)
+    >>> parse_pattern((7, 5))
+    (7, 5)
+    >>> parse_pattern("9-6")
+    Traceback (most recent call last):
+    ...
+    ValueError: pattern: received '9-6', expected inner corners as 'COLSxROWS' (e.g. '9x6') or a pair of integers >= 2
+    """
+    msg = (
+        f"pattern: received {pattern!r}, expected inner corners as 'COLSxROWS' "
+        "(e.g. '9x6') or a pair of integers >= 2"
+    )
+    if isinstance(pattern, str):
+        parts = pattern.lower().replace("×", "x").split("x")
+        if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+            raise ValueError(msg)
+        cols, rows = (int(p) for p in parts)
+    else:
+        try:
+            cols, rows = pattern
+        except (TypeError, ValueError):
+            raise ValueError(msg) from None
+        if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in (cols, rows)):
+            raise ValueError(msg)
+        cols, rows = int(cols), int(rows)
+    if cols < 2 or rows < 2:
+        raise ValueError(msg)
+    return cols, rows
+
+
+def board_points(pattern, square) -> np.ndarray:
+    """Model points of a chessboard's inner corners, in the board's frame.
+
+    The order is OpenCV's (row by row, x along the columns):
+    point ``i * cols + j`` is ``(j * square, i * square, 0)``.
+
+    Parameters
+    ----------
+    pattern : tuple or str
+        Inner corners ``(columns, rows)``, see :func:`parse_pattern`.
+    square : float
+        Side of one square, in the unit the poses will be in (e.g. metres).
+
+    Returns
+    -------
+    ndarray, shape (rows * cols, 3)
+        float64.
+
+    Examples
+    --------
+    >>> board_points((3, 2), 0.5)[:4]
+    array([[0. , 0. , 0. ],
+           [0.5, 0. , 0. ],
+           [1. , 0. , 0. ],
+           [0. , 0.5, 0. ]])
+    """
+    from camlib.calibration.targets import chessboard_points
+
+    return chessboard_points(parse_pattern(pattern), as_positive(square, "square"))
+    j, i = np.meshgrid(np.arange(cols), np.arange(rows))
+    pts = np.zeros((rows * cols, 3))
+    pts[:, 0] = j.ravel() * square
+    pts[:, 1] = i.ravel() * square
+    return pts
+
+
+def _to_gray(image, name: str = "image") -> np.ndarray:
+    """An 8-bit single-channel copy of ``image`` (grey, BGR or BGRA)."""
+    import cv2
+
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[:, :, 0]
+    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (3, 4)) or min(a.shape[:2]) < 2:
+        raise ValueError(
+            f"{name}: received {_describe(image)}, expected an image of shape (H, W), "
+            "(H, W, 3) (BGR) or (H, W, 4) (BGRA)"
+        )
+    if a.dtype == np.uint8:
+        pass
+    elif a.dtype == np.uint16:
+        a = (a >> 8).astype(np.uint8)
+    elif np.issubdtype(a.dtype, np.floating):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name}: received non-finite pixel values, expected finite numbers")
+        # floating-point images are taken to hold intensities in [0, 1]
+        a = np.clip(np.rint(a * 255.0), 0, 255).astype(np.uint8)
+    else:
+        raise ValueError(
+            f"{name}: received an image of dtype {a.dtype}, expected uint8, uint16 or float in [0, 1]"
+        )
+    if a.ndim == 3:
+        code = cv2.COLOR_BGR2GRAY if a.shape[2] == 3 else cv2.COLOR_BGRA2GRAY
+        a = cv2.cvtColor(np.ascontiguousarray(a), code)
+    return np.ascontiguousarray(a)
+
+
+def _auto_window(corners: np.ndarray, pattern: tuple[int, int], cap: int = 11) -> int:
+    """Half-size of cornerSubPix's search window for these corners.
+
+    Half the smallest distance between neighbouring corners (so that the
+    window never reaches the next corner), at most ``cap`` (OpenCV's sample
+    uses 11), at least 2.
+    """
+    cols, rows = pattern
+    grid = corners.reshape(rows, cols, 2)
+    d_row = np.linalg.norm(np.diff(grid, axis=1), axis=-1)
+    d_col = np.linalg.norm(np.diff(grid, axis=0), axis=-1)
+    spacing = float(min(d_row.min(), d_col.min()))
+    return int(max(2, min(cap, np.floor(spacing / 2.0))))
+
+
+def find_corners(
+    image,
+    pattern=(9, 6),
+    *,
+    method: str = "classic",
+    subpix: bool = True,
+    subpix_window: int | None = None,
+    subpix_eps: float = 1e-3,
+    subpix_max_iter: int = 30,
+    flags: int | None = None,
+) -> np.ndarray | None:
+    """Find the inner corners of a chessboard in one image, in pixels.
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W), (H, W, 3) or (H, W, 4)
+        Grey, BGR or BGRA; uint8, uint16, or float in [0, 1].
+    pattern : tuple or str
+        Inner corners ``(columns, rows)``, e.g. ``(9, 6)`` or ``"9x6"``.
+    method : {"classic", "sb"}
+        ``"classic"``: ``cv2.findChessboardCorners`` then (if ``subpix``)
+        ``cv2.cornerSubPix``. ``"sb"``: ``cv2.findChessboardCornersSB``,
+        whose corners are already sub-pixel (``subpix`` then changes nothing).
+    subpix : bool
+        Refine the classic detector's corners with ``cv2.cornerSubPix``.
+    subpix_window : int or None
+        Half-size of the refinement window in pixels (the window is
+        ``2 w + 1`` wide). ``None`` picks half the smallest spacing between
+        neighbouring corners, at most 11 (the value of OpenCV's sample). A
+        window that reaches the next corners drags the refinement: OpenCV's
+        fixed 11 moved corners by 2-8 px on boards with 12-15 px squares,
+        where the automatic window stays within 0.06 px.
+    subpix_eps, subpix_max_iter : float, int
+        Stop refining a corner when it moves by less than ``subpix_eps``
+        pixels, or after ``subpix_max_iter`` iterations. (OpenCV's sample used
+        0.1 and 30; 1e-3 is more accurate and costs little.)
+    flags : int or None
+        The detector's flags; ``None`` means ``CALIB_CB_ADAPTIVE_THRESH |
+        CALIB_CB_NORMALIZE_IMAGE`` for "classic" and ``CALIB_CB_EXHAUSTIVE |
+        CALIB_CB_ACCURACY`` for "sb".
+
+    Returns
+    -------
+    ndarray, shape (rows * cols, 2), or None
+        Corner pixels (u, v) in OpenCV's order (row by row), float64, pixel
+        centres at whole numbers; ``None`` when the board is not found.
+        OpenCV may start from either end of a board; the order is consistent
+        within the view, which is all that calibration needs.
+
+    Raises
+    ------
+    ValueError
+        For a malformed image, pattern or method.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> find_corners(np.full((60, 80), 255, np.uint8), (4, 3)) is None
+    True
+    """
+    import cv2
+
+    cols, rows = parse_pattern(pattern)
+    if method not in ("classic", "sb"):
+        raise ValueError(f"method: received {method!r}, expected 'classic' or 'sb'")
+    gray = _to_gray(image)
+    if method == "sb":
+        if flags is None:
+            flags = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+        found, corners = cv2.findChessboardCornersSB(gray, (cols, rows), flags=flags)
+    else:
+        if flags is None:
+            flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        found, corners = cv2.findChessboardCorners(gray, (cols, rows), flags=flags)
+    if not found or corners is None or np.size(corners) != 2 * cols * rows:
+        return None
+    corners = np.asarray(corners, dtype=np.float32).reshape(-1, 2)
+    if method == "classic" and subpix:
+        win = _auto_window(corners, (cols, rows)) if subpix_window is None else int(subpix_window)
+        if win < 1:
+            raise ValueError(f"subpix_window: received {subpix_window!r}, expected an integer >= 1 or None")
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, int(subpix_max_iter), float(subpix_eps))
+        refined = cv2.cornerSubPix(gray, corners.reshape(-1, 1, 2).copy(), (win, win), (-1, -1), criteria)
+        corners = np.asarray(refined).reshape(-1, 2)
+    return corners.astype(np.float64)
+
+
+class BoardDetections(NamedTuple):
+    """What :func:`detect_boards` found, ready for :func:`camlib.calibrate`.
+
+    Attributes
+    ----------
+    object_points : list of ndarray, each (N, 3)
+        The board's model points, one array per accepted view.
+    image_points : list of ndarray, each (N, 2)
+        The detected corners in pixels, one array per accepted view.
+    image_size : tuple (width, height) or None
+        The size shared by all accepted views (None if no image was read).
+    names : list of str
+        The accepted views (file names, or ``"image 3"`` for arrays).
+    rejected : list of (str, str)
+        The skipped views and why: ``"board not found"``,
+        ``"image size differs: got WxH, expected WxH"``, ``"unreadable file"``.
+    """
+
+    object_points: list
+    image_points: list
+    image_size: tuple | None
+    names: list
+    rejected: list
+
+
+def _read(item, index: int):
+    """(name, image or None) for a path or an array."""
+    import cv2
+
+    if isinstance(item, (str, os.PathLike)):
+        name = os.fspath(item)
+        image = None
+        try:
+            data = np.fromfile(name, dtype=np.uint8)
+            if data.size:
+                image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+        except OSError:
+            image = None
+        return name, image
+    return f"image {index}", item
+
+
+def detect_boards(
+    paths_or_images: Sequence,
+    pattern=(9, 6),
+    square: float = 1.0,
+    *,
+    progress: bool = True,
+    **find_kwargs,
+) -> BoardDetections:
+    """Find a chessboard in each of many images; skip, and report, the failures.
+
+    Parameters
+    ----------
+    paths_or_images : sequence of str, path or ndarray
+        Image files (anything OpenCV reads) or images already in memory.
+    pattern : tuple or str
+        Inner corners ``(columns, rows)``, e.g. ``(9, 6)`` or ``"9x6"``.
+    square : float
+        Side of a square, in the unit wanted for the poses (e.g. metres).
+    progress : bool
+        Show a progress bar (tqdm, on stderr) when stderr is a terminal.
+    **find_kwargs
+        Passed to :func:`find_corners` (``method``, ``subpix_window``, ...).
+
+    Returns
+    -------
+    BoardDetections
+        ``(object_points, image_points, image_size, names, rejected)``.
+        Every accepted view has the size of the first image that could be
+        read; the others are rejected with the sizes in the reason.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> det = detect_boards([np.zeros((40, 50), np.uint8)], (4, 3), 0.02, progress=False)
+    >>> det.rejected
+    [('image 0', 'board not found')]
+    >>> det.image_size
+    (50, 40)
+    """
+    cols, rows = parse_pattern(pattern)
+    model = board_points((cols, rows), square)
+    method = find_kwargs.get("method", "classic")
+    if method not in ("classic", "sb"):
+        raise ValueError(f"method: received {method!r}, expected 'classic' or 'sb'")
+    if isinstance(paths_or_images, (str, os.PathLike, np.ndarray)):
+        raise ValueError(
+            f"paths_or_images: received {_describe(paths_or_images)}, expected a sequence "
+            "of image paths or images (wrap a single one in a list)"
+        )
+    items = list(paths_or_images)
+    from tqdm import tqdm
+
+    show = bool(progress) and sys.stderr.isatty() and len(items) > 1
+    bar = tqdm(items, desc="detecting corners", unit="image", file=sys.stderr, disable=not show, leave=False)
+    obj, img, names, rejected = [], [], [], []
+    size = None
+    for index, item in enumerate(bar):
+        name, image = _read(item, index)
+        if image is None:
+            rejected.append((name, REASON_UNREADABLE))
+            continue
+        try:
+            a = np.asarray(image)
+            gray = _to_gray(a)
+        except ValueError as exc:
+            rejected.append((name, f"not an image ({exc})"))
+            continue
+        this = (int(a.shape[1]), int(a.shape[0]))
+        if size is None:
+            size = this
+        elif this != size:
+            rejected.append(
+                (name, f"image size differs: got {this[0]}x{this[1]}, expected {size[0]}x{size[1]}")
+            )
+            continue
+        corners = find_corners(gray, (cols, rows), **find_kwargs)
+        if corners is None:
+            rejected.append((name, REASON_NOT_FOUND))
+            continue
+        obj.append(model.copy())
+        img.append(corners)
+        names.append(name)
+    bar.close()
+    return BoardDetections(obj, img, size, names, rejected)

@@ -1,0 +1,288 @@
+"""The ``camlib`` command: calibrate a camera from chessboard photos, undistort images.
+
+::
+
+    camlib calibrate IMAGES... --pattern 9x6 --square 0.025 --out camera.json
+           [--skew] [--dist-model k1k2p1p2k3] [--fix-aspect-ratio]
+           [--fix-principal-point] [--method classic|sb]
+           [--plot-errors errors.png] [--plot-poses poses.png]
+           [--poses-frame camera|board] [--no-progress]
+    camlib undistort CALIB IMAGES... --out-dir DIR [--interpolation linear]
+
+``calibrate`` finds the board's inner corners in every image (reporting, and
+skipping, the images where it cannot), calibrates with
+:func:`camlib.calibrate`, prints a summary (K, distortion, RMS, the per-view
+errors and the rejected images with the reason) and writes the result: JSON
+for ``.json``, OpenCV FileStorage YAML (which ``cv2.FileStorage`` reads) for
+``.yml``/``.yaml``. ``undistort`` applies a saved calibration to images.
+
+IMAGES may be files or folders (every image file inside, sorted). The exit
+status is 0 on success, 2 for a usage error (bad pattern, missing file), and 1
+when the work cannot be done (no usable image, a calibration that fails).
+
+Run it as ``camlib ...`` once installed, or ``python -m camlib.cli ...``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+__all__ = ["main", "build_parser"]
+
+DIST_MODELS = ("none", "k1", "k1k2", "k1k2k3", "k1k2p1p2", "k1k2p1p2k3")
+IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".pbm", ".webp"}
+RESULT_SUFFIXES = (".json", ".yml", ".yaml")
+
+
+class _Failure(Exception):
+    """A run-time failure: print the message, exit with status 1."""
+
+
+def _pattern_type(text: str) -> tuple[int, int]:
+    from camlib.calibration.detect import parse_pattern
+
+    try:
+        return parse_pattern(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"received {text!r}, expected inner corners as COLSxROWS, e.g. 9x6 (each >= 2)"
+        ) from None
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"received {text!r}, expected a number > 0")
+    return value
+
+
+def _result_path(text: str) -> Path:
+    path = Path(text)
+    if path.suffix.lower() not in RESULT_SUFFIXES:
+        raise argparse.ArgumentTypeError(
+            f"received {text!r}, expected a file name ending in .json, .yml or .yaml"
+        )
+    return path
+
+
+def _png_path(text: str) -> Path:
+    path = Path(text)
+    if path.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise argparse.ArgumentTypeError(f"received {text!r}, expected a .png, .pdf or .svg file name")
+    return path
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``camlib`` command (for docs and tests)."""
+    parser = argparse.ArgumentParser(
+        prog="camlib",
+        description="Calibrate a camera from chessboard photos, and undistort images.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    cal = sub.add_parser(
+        "calibrate",
+        help="calibrate from photos of a chessboard",
+        description="Find a chessboard in each image, calibrate, print a summary and save the result.",
+    )
+    cal.add_argument("images", nargs="+", metavar="IMAGES", help="image files or folders of images")
+    cal.add_argument("--pattern", type=_pattern_type, required=True, metavar="COLSxROWS",
+                     help="inner corners COLSxROWS, e.g. 9x6 (not squares: a 10x7-square board is 9x6)")
+    cal.add_argument("--square", type=_positive_float, required=True, metavar="SIZE",
+                     help="side of a square, in the unit of the poses (e.g. 0.025 for metres)")
+    cal.add_argument("--out", type=_result_path, required=True, metavar="FILE",
+                     help="where to write the result: .json, or .yml/.yaml (OpenCV FileStorage)")
+    cal.add_argument("--skew", action="store_true", help="estimate the skew K[0, 1] (default 0)")
+    cal.add_argument("--dist-model", choices=DIST_MODELS, default="k1k2p1p2k3",
+                     help="distortion terms to estimate (default k1k2p1p2k3, OpenCV's five)")
+    cal.add_argument("--fix-aspect-ratio", action="store_true", help="keep fx = fy")
+    cal.add_argument("--fix-principal-point", action="store_true",
+                     help="keep the principal point at the image centre")
+    cal.add_argument("--method", choices=("classic", "sb"), default="classic",
+                     help="corner detector: classic (findChessboardCorners + cornerSubPix) or sb")
+    cal.add_argument("--plot-errors", type=_png_path, metavar="FILE.png",
+                     help="save a figure of the per-view RMS errors")
+    cal.add_argument("--plot-poses", type=_png_path, metavar="FILE.png",
+                     help="save a figure of the estimated poses (see --poses-frame)")
+    cal.add_argument("--poses-frame", choices=("camera", "board"), default="camera",
+                     help="the poses figure: boards in the camera frame (default) or cameras around the board")
+    cal.add_argument("--no-progress", action="store_true", help="no progress bar")
+    cal.set_defaults(func=_calibrate, parser=cal)
+
+    und = sub.add_parser(
+        "undistort",
+        help="undistort images with a saved calibration",
+        description="Undistort images with a calibration saved by `camlib calibrate` (or an OpenCV YAML file).",
+    )
+    und.add_argument("calib", metavar="CALIB", help="calibration file (.json, .yml, .yaml)")
+    und.add_argument("images", nargs="+", metavar="IMAGES", help="image files or folders of images")
+    und.add_argument("--out-dir", required=True, type=Path, metavar="DIR", help="folder for the undistorted images")
+    und.add_argument("--interpolation", choices=("nearest", "linear", "cubic", "lanczos4"), default="linear",
+                     help="how to sample the photo between its pixels (default linear)")
+    und.add_argument("--no-progress", action="store_true", help="no progress bar")
+    und.set_defaults(func=_undistort, parser=und)
+    return parser
+
+
+def _expand(parser: argparse.ArgumentParser, items) -> list[Path]:
+    """Files as given, folders expanded to their image files; a missing path is a usage error."""
+    out: list[Path] = []
+    for item in items:
+        path = Path(item)
+        if path.is_dir():
+            found = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+            if not found:
+                parser.error(f"no image files in folder {item}")
+            out.extend(found)
+        elif path.is_file():
+            out.append(path)
+        else:
+            parser.error(f"image file not found: {item}")
+    return out
+
+
+def _progress(show: bool):
+    return show and sys.stderr.isatty()
+
+
+def _calibrate(args, parser) -> int:
+    from camlib.calibration import calibrate
+    from camlib.calibration.detect import detect_boards
+
+    files = _expand(parser, args.images)
+    det = detect_boards(files, args.pattern, args.square, progress=_progress(not args.no_progress),
+                        method=args.method)
+    cols, rows = args.pattern
+    rejected_text = [f"  {name}: {reason}" for name, reason in det.rejected]
+    if not det.image_points:
+        raise _Failure(
+            f"no usable images: the {cols}x{rows} board was found in none of the {len(files)} image(s)\n"
+            + "\n".join(rejected_text)
+        )
+    names = [os.path.basename(n) for n in det.names]
+    try:
+        result = calibrate(det.object_points, det.image_points, det.image_size, skew=args.skew,
+                           dist_model=args.dist_model, fix_aspect_ratio=args.fix_aspect_ratio,
+                           fix_principal_point=args.fix_principal_point, view_names=names)
+    except ValueError as exc:
+        detail = "\n".join(rejected_text)
+        raise _Failure(
+            f"calibration failed with {len(det.image_points)} usable image(s): {exc}"
+            + (f"\nrejected images:\n{detail}" if detail else "")
+        ) from None
+
+    print(f"Board: {cols}x{rows} inner corners, squares of {args.square:g}; "
+          f"{len(det.names)} of {len(files)} images used")
+    print(result.summary())
+    if det.rejected:
+        print()
+        print(f"Rejected images ({len(det.rejected)}):")
+        print("\n".join(rejected_text))
+    try:
+        out = result.save(args.out)
+    except OSError as exc:
+        raise _Failure(f"cannot write {args.out}: {exc.strerror or exc}") from None
+    print()
+    print(f"Saved the calibration to {out}")
+
+    if args.plot_errors or args.plot_poses:
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only: no display needed
+        from camlib import plotting
+
+        figures = []
+        if args.plot_errors:
+            figures.append((args.plot_errors, "the per-view errors", lambda: plotting.plot_per_view_errors(result)))
+        if args.plot_poses:
+            figures.append((args.plot_poses, "the poses", lambda: plotting.plot_camera_poses(
+                result, pattern=args.pattern, square=args.square, frame=args.poses_frame)))
+        for path, what, make in figures:
+            try:
+                make().savefig(path, dpi=110)
+            except OSError as exc:
+                raise _Failure(f"cannot write {path}: {exc.strerror or exc}") from None
+            print(f"Saved {what} to {path}")
+    return 0
+
+
+def _undistort(args, parser) -> int:
+    import cv2
+    import numpy as np
+    from tqdm import tqdm
+
+    from camlib.calibration import CalibrationResult
+    from camlib.undistortion import undistort_image
+
+    calib = Path(args.calib)
+    if not calib.is_file():
+        parser.error(f"calibration file not found: {args.calib}")
+    try:
+        result = CalibrationResult.load(calib)
+    except (ValueError, KeyError, OSError) as exc:
+        raise _Failure(f"cannot read the calibration {args.calib}: {exc}") from None
+    files = _expand(parser, args.images)
+    out_dir = Path(args.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    width, height = (int(v) for v in result.image_size)
+    failed, written = [], 0
+    bar = tqdm(files, desc="undistorting", unit="image", file=sys.stderr,
+               disable=not _progress(not args.no_progress) or len(files) < 2, leave=False)
+    for path in bar:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            failed.append((path, "unreadable file"))
+            continue
+        h, w = image.shape[:2]
+        if (w, h) != (width, height):
+            failed.append((path, f"image size differs: got {w}x{h}, expected {width}x{height} (the calibration's)"))
+            continue
+        fixed = undistort_image(image, result.K, result.dist, interpolation=args.interpolation)
+        target = out_dir / path.name
+        if target.resolve() == path.resolve():
+            failed.append((path, "would overwrite the input; choose another --out-dir"))
+            continue
+        if not cv2.imwrite(str(target), np.asarray(fixed)):
+            failed.append((path, f"could not write {target}"))
+            continue
+        written += 1
+        print(f"{path} -> {target}")
+    bar.close()
+    for path, reason in failed:
+        print(f"skipped {path}: {reason}", file=sys.stderr)
+    if not written:
+        raise _Failure(f"no image undistorted ({len(failed)} skipped)")
+    print(f"Undistorted {written} of {len(files)} image(s) into {out_dir}")
+    return 0
+
+
+def main(argv=None) -> int:
+    """Run the ``camlib`` command with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+
+    >>> main(["calibrate", "--help"])  # doctest: +ELLIPSIS
+    usage: camlib calibrate ...
+    0
+    """
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) and usage errors (2)
+        return int(exc.code or 0)
+    try:
+        return args.func(args, args.parser)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    except _Failure as exc:
+        print(f"camlib {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
