@@ -96,6 +96,7 @@ _EXPORTS = {
     # calibration
     "calibrate": "calibration",
     "CalibrationResult": "calibration",
+    "chessboard_points": "calibration.targets",
     "find_corners": "calibration.detect",
     "detect_boards": "calibration.detect",
     "render_chessboard": "calibration.synthetic",

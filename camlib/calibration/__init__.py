@@ -1,0 +1,24 @@
+"""Calibration: targets, the DLT, homographies, Zhang's method, refinement, results.
+
+The public entry point is :func:`calibrate`; it returns a
+:class:`CalibrationResult`. The stages are importable on their own, in the
+order a calibration runs:
+
+=================  ===================================================
+``targets``        the known points: chessboards, boxes of boards
+``dlt``            3x4 projection matrix (3D target), RQ into K, R, t
+``homography``     plane -> image homographies, normalised and refined
+``zhang``          Zhang's closed form: K, poses, radial distortion
+``refine``         all parameters over all views, analytic Jacobian
+``result``         CalibrationResult: errors, deviations, JSON and YAML
+``calibrate``      the whole calibration
+=================  ===================================================
+"""
+
+from __future__ import annotations
+
+from camlib.calibration.calibrate import calibrate
+from camlib.calibration.result import CalibrationResult
+from camlib.calibration.targets import box_points, chessboard_points
+
+__all__ = ["calibrate", "CalibrationResult", "chessboard_points", "box_points"]

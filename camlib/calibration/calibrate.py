@@ -1,0 +1,341 @@
+"""camlib.calibrate: from known target points and their pixels to a calibrated camera.
+
+The slides' calibration (S9) "fixes the variables within the equations" by
+photographing an object with known points. :func:`calibrate` does it in the
+two classical steps:
+
+1. a closed-form first estimate: Zhang's method from one homography per view
+   for a planar target (:mod:`.zhang`), or the DLT and its RQ decomposition
+   for a non-planar one (:mod:`.dlt`); then Zhang's linear estimate of the
+   radial distortion;
+2. the non-linear refinement of every parameter over every view
+   (:mod:`.refine`), which minimises the reprojection error as
+   ``cv2.calibrateCamera`` does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from camlib._validate import as_points, as_positive
+from camlib.calibration.dlt import decompose_projection_matrix, dlt_projection_matrix, planarity
+from camlib.calibration.homography import homography_dlt
+from camlib.calibration.refine import DIST_MODELS, Model, covariance_intrinsics, refine
+from camlib.calibration.result import CalibrationResult
+from camlib.calibration.zhang import (_extrinsics_batch, extrinsics_from_homography,
+                                      intrinsics_from_homographies, min_views, radial_distortion_linear)
+
+__all__ = ["calibrate"]
+
+#: Views whose points' planarity (smallest / largest singular value) is below
+#: this are treated as planar.
+PLANAR_TOL = 1e-9
+
+
+def _check_views(object_points, image_points):
+    def as_list(x, name):
+        if isinstance(x, np.ndarray):
+            if x.ndim == 3:
+                return list(x)
+            raise ValueError(
+                f"{name}: received an array of shape {x.shape}, expected a list of arrays, one (N, d) array per view"
+            )
+        try:
+            return list(x)
+        except TypeError:
+            raise ValueError(f"{name}: received {type(x).__name__}, expected a list of arrays, one per view") from None
+
+    obj = as_list(object_points, "object_points")
+    img = as_list(image_points, "image_points")
+    if len(obj) != len(img):
+        raise ValueError(
+            f"object_points, image_points: received {len(obj)} and {len(img)} views, "
+            "expected the same number (one list entry per view in each)"
+        )
+    if len(obj) == 0:
+        raise ValueError("object_points: received no views, expected at least one")
+    out_o, out_i = [], []
+    for v, (o, i) in enumerate(zip(obj, img)):
+        o = as_points(o, 3, f"object_points[{v}]")
+        i = as_points(np.asarray(i, dtype=np.float64).reshape(-1, 2) if np.ndim(i) == 3 and np.shape(i)[1:] == (1, 2) else i,
+                      2, f"image_points[{v}]")
+        if o.ndim != 2 or i.ndim != 2:
+            raise ValueError(
+                f"view {v}: received object points of shape {o.shape} and image points of shape {i.shape}, "
+                "expected (N, 3) and (N, 2)"
+            )
+        if len(o) != len(i):
+            raise ValueError(
+                f"view {v}: received {len(o)} object points and {len(i)} image points, "
+                "expected the same number (one pixel per target point)"
+            )
+        out_o.append(o)
+        out_i.append(i)
+    return out_o, out_i
+
+
+#: Planar views whose board normals all lie within this angle (degrees) of one
+#: another are rejected: Zhang's closed form is then (nearly) singular.
+MIN_ANGLE = 3.0
+
+
+def _max_angle(normals: np.ndarray) -> float:
+    """The largest angle (degrees) between two of the unit normals (rows)."""
+    c = np.clip(np.abs(normals @ normals.T), 0.0, 1.0)
+    return float(np.degrees(np.arccos(c.min())))
+
+
+def _plausible(K: np.ndarray, size) -> bool:
+    """A first estimate worth refining: principal point in the image, sane aspect ratio."""
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    return bool(fx > 0 and fy > 0 and 1 / 3 < fx / fy < 3 and 0 <= cx < size[0] and 0 <= cy < size[1])
+
+
+def _zhang_init(Hs, model: Model, aspect: float, pp: np.ndarray, size) -> np.ndarray:
+    """Zhang's closed form for the model; if it fails on noisy or distorted views (B not
+    positive definite, or an implausible K), again with the principal point at the image
+    centre, as OpenCV initialises (the refinement then frees it). Degenerate views raise."""
+    kw = dict(skew=model.skew, aspect_ratio=aspect if model.fix_aspect_ratio else None, image_size=size)
+    if model.fix_principal_point:
+        return intrinsics_from_homographies(Hs, principal_point=pp, **kw)
+    first = None
+    try:
+        K = intrinsics_from_homographies(Hs, **kw)
+        if _plausible(K, size):
+            return K
+    except ValueError as exc:
+        if "rank-deficient" in str(exc):
+            raise
+        first = exc
+    try:
+        return intrinsics_from_homographies(Hs, principal_point=(np.asarray(size) - 1) / 2.0, **kw)
+    except ValueError:
+        if first is not None:
+            raise first from None
+        raise
+
+
+def _plane_frame(X: np.ndarray):
+    """A rigid frame in which the planar points X have z = 0: X = c + B q, q = (q1, q2, 0)."""
+    if np.all(X[:, 2] == 0):
+        return np.zeros(3), np.eye(3)
+    c = X.mean(axis=0)
+    _, _, Vt = np.linalg.svd(X - c)
+    B = Vt.T.copy()
+    B[:, 2] = np.cross(B[:, 0], B[:, 1])
+    return c, B
+
+
+def _rotvec(R: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_rotvec()  # (3, 3) -> (3,), (V, 3, 3) -> (V, 3)
+
+
+def _pose_from_projection(P: np.ndarray, K: np.ndarray):
+    A = np.linalg.solve(K, P)
+    U, s, Vt = np.linalg.svd(A[:, :3])
+    lam = 3.0 / s.sum()
+    if np.linalg.det(A[:, :3]) < 0:
+        lam = -lam
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return R, lam * A[:, 3]
+
+
+def calibrate(object_points, image_points, image_size, *, skew: bool = False,
+              dist_model: str = "k1k2p1p2k3", fix_aspect_ratio: bool = False,
+              aspect_ratio: float = 1.0, fix_principal_point: bool = False,
+              principal_point=None, view_names=None, method: str = "schur",
+              max_nfev: int | None = None, callback=None, verbose: bool = False) -> CalibrationResult:
+    """Calibrate a camera from views of a target with known points.
+
+    Minimises the reprojection error over the intrinsics, the distortion and
+    the pose of every view,
+
+    .. math:: \\min_{K, d, \\{R_i, t_i\\}} \\sum_i \\sum_j
+              \\lVert m_{ij} - \\pi(K, d, R_i, t_i, X_{ij}) \\rVert^2,
+
+    with :math:`\\pi` the slides' complete camera (collinearity equations and
+    Brown's distortion, E12-E15) in OpenCV's conventions, starting from
+    Zhang's closed form (planar target) or the DLT (3D target).
+
+    Parameters
+    ----------
+    object_points : list of V arrays (N_i, 3)
+        The target's known points in each view (world frame, e.g.
+        :func:`~camlib.calibration.targets.chessboard_points`).
+    image_points : list of V arrays (N_i, 2)
+        Their pixels, in OpenCV's convention (pixel centres at whole numbers).
+        OpenCV's (N, 1, 2) arrays are accepted.
+    image_size : (int, int)
+        ``(width, height)`` in pixels.
+    skew : bool
+        Estimate the skew ``K[0, 1]`` (OpenCV cannot; needs >= 3 views).
+    dist_model : str
+        ``"none"``, ``"k1"``, ``"k1k2"``, ``"k1k2k3"``, ``"k1k2p1p2"`` or
+        ``"k1k2p1p2k3"`` (OpenCV's default five terms).
+    fix_aspect_ratio : bool
+        Keep :math:`f_x / f_y` = ``aspect_ratio`` (``cv2.CALIB_FIX_ASPECT_RATIO``).
+    aspect_ratio : float
+        The fixed :math:`f_x / f_y` (1: square pixels).
+    fix_principal_point : bool
+        Keep the principal point at ``principal_point``
+        (``cv2.CALIB_FIX_PRINCIPAL_POINT``).
+    principal_point : (float, float), optional
+        The fixed principal point (used with ``fix_principal_point`` only).
+        Default: the image centre ``((width - 1) / 2, (height - 1) / 2)``,
+        where OpenCV puts it.
+    view_names : list of str, optional
+        Names of the views (image files), kept in the result.
+    method : {"schur", "lm", "trf"}
+        The refinement's solver (:func:`camlib.calibration.refine.refine`):
+        "schur" (default, fast), or scipy's least_squares "lm" or "trf".
+    max_nfev : int, optional
+        Limit on the refinement's residual evaluations.
+    callback : callable, optional
+        ``callback(evaluation, rms)`` after each residual evaluation.
+    verbose : bool
+        Print the stages and the final RMS (nothing is printed by default).
+
+    Returns
+    -------
+    CalibrationResult
+
+    Raises
+    ------
+    ValueError
+        Mismatched views or point counts, NaN, too few views or points for
+        the model, non-finite or coplanar input where a 3D target is needed,
+        or views that make the closed form singular (all boards parallel).
+    camlib.ConvergenceError
+        If the refinement does not converge within ``max_nfev``.
+
+    Examples
+    --------
+    >>> import numpy as np, camlib
+    >>> from camlib.calibration.targets import chessboard_points
+    >>> from camlib.calibration.refine import project_jacobian
+    >>> K = np.array([[800.0, 0, 320], [0, 780, 240], [0, 0, 1]])
+    >>> X = chessboard_points((9, 6), 0.03) - [0.12, 0.075, 0]
+    >>> poses = [([0.3, 0.1, 0.0], [0, 0, 0.6]), ([-0.2, 0.35, 0.1], [0.02, 0, 0.7]),
+    ...          ([0.1, -0.3, -0.2], [0, 0.03, 0.65])]
+    >>> uv = [project_jacobian(X, K, None, r, t)[0] for r, t in poses]
+    >>> res = camlib.calibrate([X] * 3, uv, (640, 480), dist_model="none")
+    >>> np.round(res.K, 6).tolist(), res.rms < 1e-9
+    ([[800.0, 0.0, 320.0], [0.0, 780.0, 240.0], [0.0, 0.0, 1.0]], True)
+    """
+    model = Model(skew=bool(skew), dist_model=dist_model, fix_aspect_ratio=bool(fix_aspect_ratio),
+                  fix_principal_point=bool(fix_principal_point))
+    try:
+        w, h = (float(v) for v in image_size)
+    except (TypeError, ValueError):
+        raise ValueError(f"image_size: received {image_size!r}, expected (width, height) in pixels") from None
+    if not (w == int(w) and h == int(h) and w > 0 and h > 0):
+        raise ValueError(f"image_size: received {tuple(image_size)!r}, expected (width, height), two positive integers")
+    size = (int(w), int(h))
+    obj, img = _check_views(object_points, image_points)
+    V = len(obj)
+    if view_names is not None and len(view_names) != V:
+        raise ValueError(f"view_names: received {len(view_names)} names, expected {V} (one per view)")
+    say = print if verbose else (lambda *a, **k: None)
+
+    pp = np.array([(size[0] - 1) / 2.0, (size[1] - 1) / 2.0])
+    if principal_point is not None:
+        pp = np.asarray(principal_point, dtype=np.float64).reshape(-1)
+        if pp.shape != (2,) or not np.all(np.isfinite(pp)):
+            raise ValueError(f"principal_point: received {principal_point!r}, expected (cx, cy) in pixels")
+    a = as_positive(aspect_ratio, "aspect_ratio")
+
+    flat = [planarity(o) < PLANAR_TOL for o in obj]
+    for v, (o, f) in enumerate(zip(obj, flat)):
+        need = 4 if f else 6
+        if len(o) < need:
+            kind = "a planar target (homography)" if f else "a non-planar target (DLT)"
+            raise ValueError(
+                f"view {v}: received {len(o)} points, expected at least {need} for {kind}"
+            )
+
+    # ---- 1. closed-form initialisation
+    Rs = [None] * V
+    ts = [None] * V
+    if all(flat):
+        need = min_views(model.skew, model.fix_principal_point, model.fix_aspect_ratio and not model.skew)
+        if V < need:
+            raise ValueError(
+                f"object_points: received {V} view(s) of a planar target, expected at least {need} "
+                f"for this model (skew {'estimated' if skew else 'fixed at 0'}"
+                + (", principal point fixed" if fix_principal_point else "")
+                + (", aspect ratio fixed" if fix_aspect_ratio else "") + ")"
+            )
+        frames = [_plane_frame(o) for o in obj]
+        Hs = [homography_dlt((o - c) @ B[:, :2], i) for o, i, (c, B) in zip(obj, img, frames)]
+        say(f"calibrate: {V} views of a planar target, Zhang's closed form")
+        K = _zhang_init(Hs, model, a, pp, size)
+        if model.fix_aspect_ratio:
+            K[0, 0] = a * K[1, 1]
+        Rps, tps = _extrinsics_batch(np.array(Hs), K)
+        for v, (Rp, tp, (c, B)) in enumerate(zip(Rps, tps, frames)):
+            Rs[v] = Rp @ B.T
+            ts[v] = tp - Rp @ B.T @ c
+    else:
+        say(f"calibrate: {sum(not f for f in flat)} views of a 3D target, DLT")
+        Ks, Ps = [], {}
+        for v, f in enumerate(flat):
+            if not f:
+                Ps[v] = dlt_projection_matrix(obj[v], img[v])
+                Ks.append(decompose_projection_matrix(Ps[v])[0])
+        K = np.mean(Ks, axis=0)
+        if not model.skew:
+            K[0, 1] = 0.0
+        if model.fix_principal_point:
+            K[0, 2], K[1, 2] = pp
+        if model.fix_aspect_ratio:
+            K[1, 1] = 0.5 * (K[0, 0] + K[1, 1]) / (0.5 * (1 + a))
+            K[0, 0] = a * K[1, 1]
+        for v, f in enumerate(flat):
+            if f:
+                c, B = _plane_frame(obj[v])
+                H = homography_dlt((obj[v] - c) @ B[:, :2], img[v])
+                Rp, tp = extrinsics_from_homography(H, K)
+                Rs[v], ts[v] = Rp @ B.T, tp - Rp @ B.T @ c
+            else:
+                Rs[v], ts[v] = _pose_from_projection(Ps[v], K)
+    rvecs = _rotvec(np.array(Rs))
+    tvecs = np.array(ts)
+    dist0 = np.zeros(5)
+    terms = DIST_MODELS[model.dist_model]
+    if "k1" in terms:
+        n = 2 if "k2" in terms else 1
+        dist0[:n] = radial_distortion_linear(K, Rs, ts, obj, img, n_terms=n)
+    say("calibrate: initial K = " + np.array2string(K, precision=3).replace("\n", ""))
+
+    # ---- 2. non-linear refinement
+    ref = refine(K, dist0, rvecs, tvecs, obj, img, model, method=method, max_nfev=max_nfev,
+                 callback=callback)
+    if all(flat) and V > 1:
+        # the boards' normals in the camera frame, from the refined poses
+        from camlib.calibration.refine import rodrigues_batch
+
+        normals = np.einsum("vij,vj->vi", rodrigues_batch(ref.rvecs), np.array([B[:, 2] for _, B in frames]))
+        spread = _max_angle(normals)
+        if spread < MIN_ANGLE:
+            raise ValueError(
+                f"object_points: the {V} views show the board at orientations within {spread:.2f} degrees "
+                f"of one another, expected boards in varied orientations, not all parallel "
+                f"(at least {MIN_ANGLE:g} degrees apart): parallel boards leave the focal lengths undetermined"
+            )
+    std_i, std_e = covariance_intrinsics(ref, model)
+    counts = np.array([len(o) for o in obj])
+    sq = (ref.residuals ** 2).sum(axis=1)
+    bounds = np.concatenate([[0], np.cumsum(counts)])
+    per_view = np.array([np.sqrt(sq[bounds[i]:bounds[i + 1]].sum() / counts[i]) for i in range(V)])
+    rms = float(np.sqrt(sq.sum() / counts.sum()))
+    say(f"calibrate: refined in {ref.nfev} evaluations, RMS {rms:.4f} px")
+    return CalibrationResult(
+        K=ref.K, dist=ref.dist, rvecs=ref.rvecs, tvecs=ref.tvecs, rms=rms, per_view_rms=per_view,
+        image_size=size, std_intrinsics=std_i, std_extrinsics=std_e, skew=model.skew,
+        dist_model=model.dist_model, fix_aspect_ratio=model.fix_aspect_ratio,
+        fix_principal_point=model.fix_principal_point, points_per_view=counts,
+        view_names=None if view_names is None else list(view_names),
+        residuals=[ref.residuals[bounds[i]:bounds[i + 1]] for i in range(V)],
+    )

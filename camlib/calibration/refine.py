@@ -1,0 +1,597 @@
+"""Full non-linear refinement of a calibration, with an analytic sparse Jacobian.
+
+All parameters are refined together over all views by minimising the
+reprojection error, the sum over views ``i`` and points ``j`` of
+
+.. math:: \\lVert m_{ij} - \\pi(K, d, r_i, t_i, X_{ij}) \\rVert^2,
+
+where :math:`\\pi` is the slides' complete camera (E15: pose, perspective
+division, Brown's distortion in OpenCV's five terms, then K with an optional
+skew). The Jacobian is computed in closed form: each view's residuals depend
+only on the intrinsics, the distortion and that view's six pose parameters
+(rotation vector, translation), so it is block sparse. The default solver
+(``method="schur"``) is a Levenberg-Marquardt that uses that structure: it
+eliminates the poses from the normal equations by the Schur complement, so
+that a step costs a small dense solve in the intrinsics. scipy's
+``least_squares`` is the alternative (``method="lm"``: MINPACK with the dense
+analytic Jacobian; ``method="trf"``: the same Jacobian as a ``scipy.sparse``
+matrix); the tests check that all three reach the same optimum.
+
+The intrinsic parameters are, in this order (OpenCV's order for the
+distortion):
+
+====  ====  ====  ====  ====  ====  ====  ====  ====  ====
+fx    fy    cx    cy    skew  k1    k2    p1    p2    k3
+====  ====  ====  ====  ====  ====  ====  ====  ====  ====
+
+with ``skew`` :math:`= K_{01}` (OpenCV has none). The model options fix some
+of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from camlib._validate import ConvergenceError, as_intrinsics, as_points, as_vector
+
+__all__ = [
+    "INTRINSIC_NAMES",
+    "DIST_MODELS",
+    "Model",
+    "rodrigues_batch",
+    "project_jacobian",
+    "refine",
+]
+
+#: The intrinsic parameters, in the order of :func:`project_jacobian`'s columns.
+INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3")
+
+#: dist_model -> the distortion coefficients it estimates (the others are 0).
+DIST_MODELS = {
+    "none": (),
+    "k1": ("k1",),
+    "k1k2": ("k1", "k2"),
+    "k1k2k3": ("k1", "k2", "k3"),
+    "k1k2p1p2": ("k1", "k2", "p1", "p2"),
+    "k1k2p1p2k3": ("k1", "k2", "p1", "p2", "k3"),
+}
+
+
+@dataclass(frozen=True)
+class Model:
+    """Which intrinsic parameters a calibration estimates.
+
+    Parameters
+    ----------
+    skew : bool
+        Estimate the skew ``K[0, 1]`` (otherwise 0).
+    dist_model : str
+        One of :data:`DIST_MODELS`.
+    fix_aspect_ratio : bool
+        Keep :math:`f_x / f_y` at its initial value (``fx`` follows ``fy``).
+    fix_principal_point : bool
+        Keep ``(cx, cy)`` at their initial values.
+
+    Examples
+    --------
+    >>> Model(dist_model="k1k2", fix_principal_point=True).free
+    ('fx', 'fy', 'k1', 'k2')
+    """
+
+    skew: bool = False
+    dist_model: str = "k1k2p1p2k3"
+    fix_aspect_ratio: bool = False
+    fix_principal_point: bool = False
+
+    def __post_init__(self):
+        if self.dist_model not in DIST_MODELS:
+            raise ValueError(
+                f"dist_model: received {self.dist_model!r}, expected one of "
+                + ", ".join(repr(k) for k in DIST_MODELS)
+            )
+
+    @property
+    def free(self) -> tuple[str, ...]:
+        """The names of the estimated intrinsic parameters, in INTRINSIC_NAMES order."""
+        fixed = set()
+        if self.fix_aspect_ratio:
+            fixed.add("fx")
+        if self.fix_principal_point:
+            fixed |= {"cx", "cy"}
+        if not self.skew:
+            fixed.add("skew")
+        dist = set(DIST_MODELS[self.dist_model])
+        fixed |= {n for n in INTRINSIC_NAMES[5:] if n not in dist}
+        return tuple(n for n in INTRINSIC_NAMES if n not in fixed)
+
+    @property
+    def free_index(self) -> np.ndarray:
+        """Positions of the free parameters in INTRINSIC_NAMES."""
+        return np.array([INTRINSIC_NAMES.index(n) for n in self.free], dtype=int)
+
+
+def rodrigues_batch(rvecs) -> np.ndarray:
+    """Rotation matrices from rotation vectors (Rodrigues), vectorised.
+
+    .. math:: R = I + \\frac{\\sin\\theta}{\\theta}[r]_\\times
+              + \\frac{1 - \\cos\\theta}{\\theta^2}[r]_\\times^2, \\quad \\theta = \\lVert r \\rVert
+
+    Parameters
+    ----------
+    rvecs : array_like, shape (V, 3)
+
+    Returns
+    -------
+    ndarray, shape (V, 3, 3)
+
+    Examples
+    --------
+    >>> R = rodrigues_batch([[0.0, 0.0, np.pi / 2]])[0]
+    >>> np.round(R, 12).tolist()
+    [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    """
+    r = np.asarray(rvecs, dtype=np.float64).reshape(-1, 3)
+    th = np.linalg.norm(r, axis=1)
+    small = th < 1e-8
+    ths = np.where(small, 1.0, th)
+    a = np.where(small, 1.0 - th ** 2 / 6.0, np.sin(ths) / ths)
+    b = np.where(small, 0.5 - th ** 2 / 24.0, (1.0 - np.cos(ths)) / ths ** 2)
+    S = np.zeros((len(r), 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
+    return np.eye(3) + a[:, None, None] * S + b[:, None, None] * (S @ S)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (M, 3) arrays (np.cross is slower on small arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _rotate_jacobian(r: np.ndarray, R: np.ndarray, Y: np.ndarray, view: np.ndarray) -> np.ndarray:
+    """d(R(r_v) X)/dr_v for points X with Y = R X, view v = view[m]: (M, 3, 3).
+
+    Gallego and Yezzi's closed form (2015):
+    :math:`\\partial (RX)/\\partial r_i = (r_i [r]_\\times + [r \\times (I - R) e_i]_\\times) R X / \\theta^2`,
+    and :math:`e_i \\times RX` at :math:`\\theta = 0`.
+    """
+    th2 = np.einsum("vi,vi->v", r, r)
+    small = th2 < 1e-16
+    # W[v, i] = r x (e_i - R[:, i]); with r -> 0 use the limit e_i x Y.
+    E = np.eye(3)[None] - np.transpose(R, (0, 2, 1))  # row i: e_i - R[:, i]
+    W = _cross(r[:, None, :], E)
+    rr = r.copy()
+    rr[small] = 0.0
+    W[small] = np.eye(3)
+    th2 = np.where(small, 1.0, th2)
+    rm, Wm, tm = rr[view], W[view], th2[view]
+    rxY = _cross(rm, Y)
+    J = np.empty((len(Y), 3, 3))
+    for i in range(3):
+        J[:, :, i] = (rm[:, i:i + 1] * rxY + _cross(Wm[:, i], Y)) / tm[:, None]
+    return J
+
+
+def _project(theta, rvecs, tvecs, obj, view, jac: bool):
+    """Pixels of all points, and optionally d(u, v)/d(theta) (M,2,10), d(u, v)/d(pose) (M,2,6)."""
+    fx, fy, cx, cy, s, k1, k2, p1, p2, k3 = theta
+    R = rodrigues_batch(rvecs)
+    Rm = R[view]
+    Y = Rm[:, :, 0] * obj[:, :1] + Rm[:, :, 1] * obj[:, 1:2] + Rm[:, :, 2] * obj[:, 2:]
+    Xc = Y + tvecs[view]
+    iz = 1.0 / Xc[:, 2]
+    x, y = Xc[:, 0] * iz, Xc[:, 1] * iz
+    x2, y2, xy = x * x, y * y, x * y
+    r2 = x2 + y2
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2.0 * p1 * xy + p2 * (r2 + 2.0 * x2)
+    yd = y * radial + p1 * (r2 + 2.0 * y2) + 2.0 * p2 * xy
+    uv = np.column_stack([fx * xd + s * yd + cx, fy * yd + cy])
+    if not jac:
+        return uv, None, None
+    M = len(obj)
+    Ji = np.zeros((M, 2, 10))
+    Ji[:, 0, 0] = xd
+    Ji[:, 1, 1] = yd
+    Ji[:, 0, 2] = 1.0
+    Ji[:, 1, 3] = 1.0
+    Ji[:, 0, 4] = yd
+    # d(xd, yd)/d(k1, k2, p1, p2, k3)
+    r4 = r2 * r2
+    dxd = np.column_stack([x * r2, x * r4, 2.0 * xy, r2 + 2.0 * x2, x * r4 * r2])
+    dyd = np.column_stack([y * r2, y * r4, r2 + 2.0 * y2, 2.0 * xy, y * r4 * r2])
+    Ji[:, 0, 5:] = fx * dxd + s * dyd
+    Ji[:, 1, 5:] = fy * dyd
+    # d(xd, yd)/d(x, y)
+    dr = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)
+    D = np.empty((M, 2, 2))
+    D[:, 0, 0] = radial + 2.0 * x2 * dr + 2.0 * p1 * y + 6.0 * p2 * x
+    D[:, 0, 1] = 2.0 * xy * dr + 2.0 * p1 * x + 2.0 * p2 * y
+    D[:, 1, 0] = D[:, 0, 1]
+    D[:, 1, 1] = radial + 2.0 * y2 * dr + 6.0 * p1 * y + 2.0 * p2 * x
+    # d(u, v)/d(x, y) = [[fx, s], [0, fy]] D
+    A = np.empty((M, 2, 2))
+    A[:, 0] = fx * D[:, 0] + s * D[:, 1]
+    A[:, 1] = fy * D[:, 1]
+    # d(u, v)/d(Xc) = A d(x, y)/d(Xc), with d(x, y)/d(Xc) = [[1, 0, -x], [0, 1, -y]] / Z
+    AN = np.empty((M, 2, 3))
+    AN[:, :, 0] = A[:, :, 0] * iz[:, None]
+    AN[:, :, 1] = A[:, :, 1] * iz[:, None]
+    AN[:, :, 2] = -(AN[:, :, 0] * x[:, None] + AN[:, :, 1] * y[:, None])
+    dX = _rotate_jacobian(rvecs, R, Y, view)  # (M, 3, 3): d(Xc)/d(rvec)
+    Jp = np.empty((M, 2, 6))
+    for k in range(2):
+        Jp[:, k, :3] = AN[:, k, 0:1] * dX[:, 0] + AN[:, k, 1:2] * dX[:, 1] + AN[:, k, 2:3] * dX[:, 2]
+    Jp[:, :, 3:] = AN
+    return uv, Ji, Jp
+
+
+def _theta(K, dist) -> np.ndarray:
+    d = np.zeros(5)
+    d[: min(5, len(dist))] = dist[:5]
+    return np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1], *d])
+
+
+def project_jacobian(points_world, K, dist, rvec, tvec):
+    """Pixels of points and their analytic Jacobian with respect to every parameter.
+
+    The camera of the slides (E15) in OpenCV's conventions, with a skew:
+
+    .. math:: X_c = R(r) X + t,\\ (x, y) = (X_c/Z_c, Y_c/Z_c),\\
+              (x_d, y_d) = \\mathrm{Brown}(x, y; k_1, k_2, p_1, p_2, k_3),\\
+              u = f_x x_d + \\gamma y_d + c_x,\\ v = f_y y_d + c_y.
+
+    Parameters
+    ----------
+    points_world : array_like, shape (N, 3)
+    K : array_like, shape (3, 3)
+    dist : array_like or None
+        OpenCV order, 4 or 5 terms (or None).
+    rvec, tvec : array_like, shape (3,)
+        World -> camera rotation vector (Rodrigues) and translation.
+
+    Returns
+    -------
+    pixels : ndarray, shape (N, 2)
+    J_intrinsics : ndarray, shape (N, 2, 10)
+        d(u, v) / d(fx, fy, cx, cy, skew, k1, k2, p1, p2, k3).
+    J_pose : ndarray, shape (N, 2, 6)
+        d(u, v) / d(rvec, tvec).
+
+    Examples
+    --------
+    >>> K = np.array([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]])
+    >>> uv, Ji, Jp = project_jacobian([[0.1, -0.05, 2.0]], K, None, [0, 0, 0], [0, 0, 0])
+    >>> uv.tolist(), Ji.shape, Jp.shape
+    ([[360.0, 220.0]], (1, 2, 10), (1, 2, 6))
+    >>> float(Jp[0, 0, 3])  # du/dtx = fx / z
+    400.0
+    """
+    X = as_points(points_world, 3, "points_world")
+    if X.ndim != 2:
+        raise ValueError(f"points_world: received an array of shape {X.shape}, expected (N, 3)")
+    K = as_intrinsics(K)
+    d = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64).ravel()
+    if d.size not in (0, 4, 5):
+        raise ValueError(f"dist: received {d.size} coefficients, expected 4 or 5 (or None)")
+    r = as_vector(rvec, 3, "rvec")[None]
+    t = as_vector(tvec, 3, "tvec")[None]
+    view = np.zeros(len(X), dtype=int)
+    return _project(_theta(K, d), r, t, X, view, jac=True)
+
+
+@dataclass
+class RefineResult:
+    """What :func:`refine` returns (an internal record, wrapped by CalibrationResult)."""
+
+    K: np.ndarray
+    dist: np.ndarray
+    rvecs: np.ndarray
+    tvecs: np.ndarray
+    residuals: np.ndarray  # (M, 2) projected - observed
+    jacobian: object  # at the optimum, sparse (2M, n_free)
+    n_params: int
+    free: tuple
+    nfev: int
+    status: int
+    message: str
+
+
+def _schur_lm(fun, blocks, x0, ng, view, V, *, tol, max_nfev, callback):
+    """Levenberg-Marquardt on the block-sparse normal equations (Schur complement).
+
+    The normal matrix :math:`J^TJ` of a calibration is an arrow: a dense
+    intrinsic block ``U``, one 6x6 block ``V_i`` per view and the couplings
+    ``W_i``. Each step eliminates the poses,
+    :math:`S = U - \\sum_i W_i V_i^{-1} W_i^T`, solves for the intrinsics, then
+    for each pose. Marquardt's damping :math:`\\lambda\\,\\mathrm{diag}(J^TJ)`.
+    Stops when the largest cosine between the residual and a column of J is
+    below ``1e-3 tol / sqrt(n_residuals)`` (MINPACK's gtol), when a step moved the parameters by less
+    than ``tol`` of their standard deviations (its relative cost reduction
+    ``rel`` satisfies ``n_residuals * rel < tol**2``), or when the cost is zero
+    to rounding.
+    """
+    x = x0.copy()
+    r = fun(x)
+    cost = float(r @ r)
+    nfev, lam, status, message = 1, 1e-3, 0, "maximum number of evaluations reached"
+    limit = max_nfev if max_nfev is not None else 100 * (len(x) + 1)
+    starts = np.searchsorted(view, np.arange(V))
+    ends = 2 * np.append(starts[1:], len(view))
+    rel_last = np.inf
+    while nfev < limit:
+        J = blocks(x)  # (2M, ng + 6), rows grouped by view
+        st = 2 * starts
+        # per view: the (ng + 6)^2 block of J^T J and the (ng + 6) block of J^T r
+        O = np.stack([J[a:b].T @ J[a:b] for a, b in zip(st, ends)])
+        G = np.stack([r[a:b] @ J[a:b] for a, b in zip(st, ends)])
+        U = O[:, :ng, :ng].sum(axis=0)
+        W = O[:, :ng, ng:]  # (V, ng, 6)
+        Vb = O[:, ng:, ng:]  # (V, 6, 6)
+        eg = G[:, :ng].sum(axis=0)
+        ep = G[:, ng:]  # (V, 6)
+        # Jacobi scaling: unit diagonal (Marquardt's damping is then lambda I)
+        sg = np.sqrt(np.diag(U).copy())
+        sp = np.sqrt(np.diagonal(Vb, axis1=1, axis2=2).copy())
+        sg[sg == 0] = 1.0
+        sp[sp == 0] = 1.0
+        U = U / np.outer(sg, sg)
+        W = W / (sg[None, :, None] * sp[:, None, :])
+        Vb = Vb / (sp[:, :, None] * sp[:, None, :])
+        eg = eg / sg
+        ep = ep / sp
+        grad = np.concatenate([eg, ep.ravel()])
+        # cosine between the residual and the (scaled) columns of J, times sqrt(n): about the
+        # distance to the optimum in standard deviations, before the correlations amplify it
+        if cost == 0 or np.max(np.abs(grad)) * np.sqrt(len(r)) <= 1e-3 * tol * np.sqrt(cost):
+            status, message = 1, "gradient orthogonal to the Jacobian's columns (gtol)"
+            break
+        accepted = False
+        eye_g, eye_p = np.eye(ng), np.eye(6)[None]
+        while nfev < limit:
+            Vinv = np.linalg.inv(Vb + lam * eye_p)
+            WVi = W @ Vinv  # (V, ng, 6)
+            S = U + lam * eye_g - np.einsum("vij,vkj->ik", WVi, W)
+            bg = -eg + np.einsum("vij,vj->i", WVi, ep)
+            try:
+                dg = np.linalg.solve(S, bg) if ng else np.zeros(0)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            dp = -np.einsum("vij,vj->vi", Vinv, ep + np.einsum("vji,j->vi", W, dg))
+            dg = dg / sg
+            dp = dp / sp
+            dx = np.concatenate([dg, dp.ravel()])
+            xn = x + dx
+            rn = fun(xn)
+            nfev += 1
+            cn = float(rn @ rn) if np.all(np.isfinite(rn)) else np.inf
+            if cn < cost:
+                rel = rel_last = (cost - cn) / cost
+                x, r, cost = xn, rn, cn
+                lam = max(lam / 10.0, 1e-12)
+                accepted = True
+                break
+            lam *= 10.0
+            if lam > 1e16 or len(r) * rel_last < 1e-2:  # already converged to a few 0.1 sigma
+                break
+        if callback is not None:
+            callback(nfev, float(np.sqrt(cost / (len(r) / 2))))
+        if not accepted:
+            status, message = 2, "no step reduces the cost (converged to rounding)"
+            break
+        # the step moved the parameters by about sqrt(n * rel) standard deviations
+        if cost <= 1e-30 * len(r) or len(r) * rel < tol ** 2:
+            status, message = 3, f"the last step moved the parameters by < {tol:g} standard deviations"
+            break
+    return x, nfev, status, message
+
+
+class _Problem:
+    """The residuals and Jacobian blocks of a calibration, parameter vector <-> camera."""
+
+    def __init__(self, K, dist, rvecs, tvecs, object_points, image_points, model: Model):
+        K = as_intrinsics(K)
+        d0 = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64).ravel()
+        theta0 = _theta(K, d0)
+        unused = [INTRINSIC_NAMES.index(n) for n in INTRINSIC_NAMES[5:] if n not in DIST_MODELS[model.dist_model]]
+        theta0[unused] = 0.0
+        if not model.skew:
+            theta0[4] = 0.0
+        self.model = model
+        self.theta0 = theta0
+        self.aspect = theta0[0] / theta0[1]
+        self.obj = np.concatenate([np.asarray(o, dtype=np.float64) for o in object_points])
+        self.img = np.concatenate([np.asarray(o, dtype=np.float64) for o in image_points])
+        self.counts = np.array([len(o) for o in object_points])
+        self.V = V = len(self.counts)
+        self.view = np.repeat(np.arange(V), self.counts)
+        self.fi = model.free_index
+        self.ng = len(self.fi)
+        self.n = self.ng + 6 * V
+        self.M = len(self.obj)
+        self.x0 = np.concatenate([theta0[self.fi], np.column_stack([
+            np.asarray(rvecs, float).reshape(V, 3), np.asarray(tvecs, float).reshape(V, 3)]).ravel()])
+        self.fy_col = int(np.where(self.fi == 1)[0][0]) if model.fix_aspect_ratio else -1
+        cols = np.concatenate([np.broadcast_to(np.arange(self.ng), (self.M, self.ng)),
+                               self.ng + 6 * self.view[:, None] + np.arange(6)], axis=1)
+        self.indices = np.repeat(cols, 2, axis=0).ravel()
+        self.indptr = np.arange(2 * self.M + 1) * (self.ng + 6)
+
+    def unpack(self, p):
+        th = self.theta0.copy()
+        th[self.fi] = p[: self.ng]
+        if self.model.fix_aspect_ratio:
+            th[0] = self.aspect * th[1]
+        pose = p[self.ng:].reshape(self.V, 6)
+        return th, pose[:, :3], pose[:, 3:]
+
+    def residuals(self, p):
+        th, r, t = self.unpack(p)
+        uv, _, _ = _project(th, r, t, self.obj, self.view, jac=False)
+        return (uv - self.img).ravel()
+
+    def blocks(self, p):
+        th, r, t = self.unpack(p)
+        _, Ji, Jp = _project(th, r, t, self.obj, self.view, jac=True)
+        Jg = Ji[:, :, self.fi]
+        if self.model.fix_aspect_ratio:
+            Jg[:, :, self.fy_col] += self.aspect * Ji[:, :, 0]
+        return np.concatenate([Jg, Jp], axis=2).reshape(2 * self.M, self.ng + 6)
+
+    def jac_sparse(self, p):
+        import scipy.sparse as sp
+
+        return sp.csr_matrix((self.blocks(p).ravel(), self.indices, self.indptr), shape=(2 * self.M, self.n))
+
+    def jac_dense(self, p):
+        J = np.zeros((2 * self.M, self.n))
+        rows = np.repeat(np.arange(2 * self.M), self.ng + 6)
+        J[rows, self.indices] = self.blocks(p).ravel()
+        return J
+
+
+def refine(K, dist, rvecs, tvecs, object_points, image_points, model: Model = Model(), *,
+           method: str = "schur", max_nfev: int | None = None, tol: float = 1e-5,
+           callback=None) -> RefineResult:
+    """Refine intrinsics, distortion and every pose together (bundle adjustment of a calibration).
+
+    Parameters
+    ----------
+    K : array_like, shape (3, 3)
+        Initial camera matrix. The fixed parameters keep their values from it
+        (the aspect ratio :math:`f_x/f_y`, the principal point, a zero skew).
+    dist : array_like or None
+        Initial distortion, OpenCV order (4 or 5 terms, or None for zeros).
+    rvecs, tvecs : array_like, shape (V, 3)
+        Initial poses (world -> camera), one per view.
+    object_points : sequence of V arrays (N_i, 3)
+    image_points : sequence of V arrays (N_i, 2)
+    model : Model
+        Which parameters are estimated.
+    method : {"schur", "lm", "trf"}
+        "schur" (default): Levenberg-Marquardt on the block-sparse normal
+        equations, eliminating the poses by the Schur complement (fast: the
+        cost per step grows linearly with the number of views).
+        "lm": ``scipy.optimize.least_squares(method="lm")`` (MINPACK), given
+        the analytic Jacobian as a dense array. "trf": least_squares' trust
+        region given it as a ``scipy.sparse`` matrix (LSMR). All three
+        minimise the same function with the same analytic Jacobian.
+    max_nfev : int, optional
+        Limit on residual evaluations.
+    tol : float
+        Convergence: stop when a step moves the parameters by less than
+        ``tol`` of their standard deviations (for least_squares: ``ftol``,
+        ``xtol``, ``gtol`` = ``max(tol**2 / n_residuals, 1e-15)``).
+    callback : callable, optional
+        Called as ``callback(evaluation, rms)`` during the iterations.
+
+    Returns
+    -------
+    RefineResult
+
+    Raises
+    ------
+    ConvergenceError
+        If the iterations stop on their evaluation limit.
+
+    Examples
+    --------
+    >>> K = np.array([[800.0, 0, 320], [0, 780, 240], [0, 0, 1]])
+    >>> X = np.array([[x, y, 0.0] for x in np.linspace(-0.1, 0.1, 5) for y in np.linspace(-0.1, 0.1, 4)])
+    >>> poses = np.array([[0.3, 0.1, 0.0, 0, 0, 0.6], [-0.2, 0.35, 0.1, 0.02, 0, 0.7]])
+    >>> uv = [project_jacobian(X, K, None, p[:3], p[3:])[0] for p in poses]
+    >>> out = refine(K * [[1.01], [0.99], [1]], None, poses[:, :3] + 0.01, poses[:, 3:], [X, X], uv,
+    ...              Model(dist_model="none"))
+    >>> bool(np.allclose(out.K, K)), float(np.abs(out.residuals).max()) < 1e-9
+    (True, True)
+    """
+    from scipy.optimize import least_squares
+
+    pb = _Problem(K, dist, rvecs, tvecs, object_points, image_points, model)
+    if 2 * pb.M < pb.n:
+        raise ValueError(
+            f"image_points: received {pb.M} points in {pb.V} views, expected at least {(pb.n + 1) // 2} "
+            f"for the {pb.n} parameters of this model (2 equations per point)"
+        )
+    nev = [0]
+
+    def fun(p):
+        res = pb.residuals(p)
+        nev[0] += 1
+        if callback is not None and method != "schur":
+            callback(nev[0], float(np.sqrt(res @ res / pb.M)))
+        return res
+
+    lsq_tol = max(tol ** 2 / (2 * pb.M), 1e-15)
+    if method == "schur":
+        x, nfev, status, message = _schur_lm(fun, pb.blocks, pb.x0, pb.ng, pb.view, pb.V, tol=tol,
+                                             max_nfev=max_nfev, callback=callback)
+    elif method in ("lm", "trf"):
+        if method == "lm":
+            res = least_squares(fun, pb.x0, jac=pb.jac_dense, method="lm", xtol=lsq_tol, ftol=lsq_tol, gtol=lsq_tol,
+                                max_nfev=max_nfev)
+        else:
+            res = least_squares(fun, pb.x0, jac=pb.jac_sparse, method="trf", xtol=lsq_tol, ftol=lsq_tol, gtol=lsq_tol,
+                                x_scale="jac", max_nfev=max_nfev, tr_solver="lsmr",
+                                tr_options={"atol": 1e-14, "btol": 1e-14, "maxiter": 10 * pb.n})
+        x, nfev, status, message = res.x, int(res.nfev), int(res.status), str(res.message)
+    else:
+        raise ValueError(f"method: received {method!r}, expected 'schur', 'lm' or 'trf'")
+    if status == 0:
+        raise ConvergenceError(
+            f"refinement: stopped after {nfev} evaluations without converging "
+            f"({message}); expected convergence within max_nfev={max_nfev}"
+        )
+    th, r, t = pb.unpack(x)
+    uv, _, _ = _project(th, r, t, pb.obj, pb.view, jac=False)
+    Kf = np.array([[th[0], th[4], th[2]], [0.0, th[1], th[3]], [0.0, 0.0, 1.0]])
+    return RefineResult(
+        K=Kf, dist=th[5:].copy(), rvecs=r.copy(), tvecs=t.copy(), residuals=uv - pb.img,
+        jacobian=pb.jac_sparse(x), n_params=pb.n, free=model.free, nfev=nfev,
+        status=status, message=message,
+    )
+
+
+def covariance_intrinsics(refined: RefineResult, model: Model) -> dict:
+    """Standard deviations of the intrinsics from the Jacobian at the optimum.
+
+    .. math:: \\Sigma = s^2 (J^T J)^{-1}, \\qquad
+              s^2 = \\frac{\\sum r^2}{n_{\\mathrm{residuals}} - n_{\\mathrm{params}}}
+
+    over all parameters (the poses included); the square roots of the
+    intrinsic block's diagonal. Fixed parameters get 0, as OpenCV reports
+    them; with a fixed aspect ratio ``fx``'s deviation is ``aspect * std(fy)``.
+    This is what ``cv2.calibrateCameraExtended`` reports (checked in the tests).
+
+    Returns
+    -------
+    std_intrinsics : dict
+        name -> standard deviation, for every name of INTRINSIC_NAMES.
+    std_extrinsics : ndarray, shape (V, 6)
+        Of each view's (rvec, tvec).
+    """
+    J = refined.jacobian
+    r = refined.residuals.ravel()
+    dof = r.size - refined.n_params
+    s2 = float(r @ r) / dof if dof > 0 else np.nan
+    JtJ = (J.T @ J).toarray()
+    try:
+        cov = np.linalg.inv(JtJ)
+    except np.linalg.LinAlgError:
+        cov = np.full_like(JtJ, np.nan)
+    var = np.diag(cov) * s2
+    std = np.sqrt(np.abs(var))
+    out = {n: 0.0 for n in INTRINSIC_NAMES}
+    for k, name in enumerate(refined.free):
+        out[name] = float(std[k])
+    if model.fix_aspect_ratio:
+        out["fx"] = float(refined.K[0, 0] / refined.K[1, 1] * out["fy"])
+    ng = len(refined.free)
+    std_ext = std[ng:].reshape(-1, 6)
+    return out, std_ext

@@ -1,0 +1,485 @@
+"""The result of a calibration: parameters, errors, uncertainties, and files.
+
+A :class:`CalibrationResult` holds what :func:`camlib.calibrate` found and
+saves it losslessly as JSON, or as an OpenCV FileStorage YAML file with the
+keys of OpenCV's own calibration sample (``camera_matrix``,
+``distortion_coefficients``, ``avg_reprojection_error``,
+``per_view_reprojection_errors``, ``extrinsic_parameters``, ...), which
+``cv2.FileStorage`` reads. It also loads such files written by OpenCV.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from camlib._validate import as_dist, as_intrinsics, as_points
+from camlib.calibration.refine import DIST_MODELS, INTRINSIC_NAMES
+
+__all__ = ["CalibrationResult", "opencv_flags"]
+
+_FORMAT = "camlib-calibration"
+_VERSION = 1
+
+# OpenCV's calibration flags (cv2.CALIB_*), for the YAML file's `flags`.
+_FLAG = {"FIX_ASPECT_RATIO": 2, "FIX_PRINCIPAL_POINT": 4, "ZERO_TANGENT_DIST": 8,
+         "FIX_K1": 32, "FIX_K2": 64, "FIX_K3": 128}
+
+
+def opencv_flags(dist_model: str, fix_aspect_ratio: bool = False, fix_principal_point: bool = False) -> int:
+    """The ``cv2.calibrateCamera`` flags that select the same model (without skew).
+
+    Examples
+    --------
+    >>> opencv_flags("k1k2")  # CALIB_ZERO_TANGENT_DIST | CALIB_FIX_K3
+    136
+    """
+    if dist_model not in DIST_MODELS:
+        raise ValueError(f"dist_model: received {dist_model!r}, expected one of {', '.join(DIST_MODELS)}")
+    terms = DIST_MODELS[dist_model]
+    f = 0
+    if fix_aspect_ratio:
+        f |= _FLAG["FIX_ASPECT_RATIO"]
+    if fix_principal_point:
+        f |= _FLAG["FIX_PRINCIPAL_POINT"]
+    if "p1" not in terms:
+        f |= _FLAG["ZERO_TANGENT_DIST"]
+    for k in ("k1", "k2", "k3"):
+        if k not in terms:
+            f |= _FLAG["FIX_" + k.upper()]
+    return f
+
+
+def _rotvec2matrix(r: np.ndarray) -> np.ndarray:
+    from camlib.calibration.refine import rodrigues_batch
+
+    return rodrigues_batch(r) if len(r) else np.zeros((0, 3, 3))
+
+
+@dataclass(eq=False)
+class CalibrationResult:
+    """A camera calibration: intrinsics, distortion, the pose of every view, and errors.
+
+    Attributes
+    ----------
+    K : ndarray, shape (3, 3)
+        Camera matrix, pixels: ``[[fx, skew, cx], [0, fy, cy], [0, 0, 1]]``.
+    dist : ndarray, shape (5,)
+        Distortion in OpenCV's order ``(k1, k2, p1, p2, k3)``, always five
+        terms, with 0 for the terms the model does not estimate (as
+        ``cv2.calibrateCamera`` returns them with its CALIB_FIX_* flags).
+    rvecs, tvecs : ndarray, shape (V, 3)
+        Pose of each view, world (target) -> camera: rotation vector and
+        translation (target units).
+    rms : float
+        Overall RMS reprojection error in pixels, as ``cv2.calibrateCamera``
+        defines it: :math:`\\sqrt{\\sum_{ij} \\lVert r_{ij} \\rVert^2 / N}`,
+        N the number of points.
+    per_view_rms : ndarray, shape (V,)
+        The same per view (OpenCV's ``perViewErrors``).
+    std_intrinsics : dict
+        Standard deviations of ``fx, fy, cx, cy, skew, k1, k2, p1, p2, k3``
+        from the Jacobian at the optimum, :math:`\\sqrt{\\mathrm{diag}((J^TJ)^{-1})\\,s^2}`
+        with :math:`s^2 = \\sum r^2 / (n_{res} - n_{par})`; 0 for fixed ones.
+    std_extrinsics : ndarray, shape (V, 6)
+        The same for each view's (rvec, tvec).
+    image_size : (int, int)
+        (width, height) in pixels.
+    skew, dist_model, fix_aspect_ratio, fix_principal_point
+        The model that was fitted.
+    points_per_view : ndarray of int, shape (V,)
+    view_names : list of str or None
+        Names of the views (image files), if given.
+    residuals : list of V arrays (N_i, 2) or None
+        Projected minus observed pixels at the optimum.
+
+    Examples
+    --------
+    >>> r = CalibrationResult(K=np.diag([800.0, 800, 1]), dist=np.zeros(5), rvecs=np.zeros((1, 3)),
+    ...                       tvecs=[[0, 0, 1.0]], rms=0.1, per_view_rms=[0.1], image_size=(640, 480))
+    >>> r.n_views, r.R.shape
+    (1, (1, 3, 3))
+    """
+
+    K: np.ndarray
+    dist: np.ndarray
+    rvecs: np.ndarray
+    tvecs: np.ndarray
+    rms: float
+    per_view_rms: np.ndarray
+    image_size: tuple
+    std_intrinsics: dict = field(default_factory=lambda: {n: float("nan") for n in INTRINSIC_NAMES})
+    std_extrinsics: np.ndarray | None = None
+    skew: bool = False
+    dist_model: str = "k1k2p1p2k3"
+    fix_aspect_ratio: bool = False
+    fix_principal_point: bool = False
+    points_per_view: np.ndarray | None = None
+    view_names: list | None = None
+    residuals: list | None = None
+
+    def __post_init__(self):
+        # every array is checked and copied: the result never shares memory with its inputs
+        self.K = as_intrinsics(self.K).copy()
+        d = as_dist(self.dist)
+        if d.size == 8 and np.any(d[5:] != 0):
+            raise ValueError(
+                f"dist: received 8 coefficients with k4, k5, k6 = {d[5:].tolist()}, expected at most 5 "
+                "(k1, k2, p1, p2, k3): camlib's calibration has no rational model"
+            )
+        self.dist = np.zeros(5)
+        self.dist[: min(5, d.size)] = d[:5]
+        self.rvecs = _vectors(self.rvecs, "rvecs")
+        V = len(self.rvecs)
+        self.tvecs = _vectors(self.tvecs, "tvecs")
+        if len(self.tvecs) != V:
+            raise ValueError(
+                f"tvecs: received {len(self.tvecs)} translation(s), expected {V}, one per view as rvecs"
+            )
+        self.rms = float(self.rms)
+        self.per_view_rms = np.array(self.per_view_rms, dtype=np.float64).reshape(-1)
+        if self.per_view_rms.size != V:
+            raise ValueError(
+                f"per_view_rms: received {self.per_view_rms.size} value(s), expected {V}, one per view"
+            )
+        try:
+            w, h = (int(v) for v in self.image_size)
+        except (TypeError, ValueError):
+            raise ValueError(f"image_size: received {self.image_size!r}, expected (width, height)") from None
+        self.image_size = (w, h)
+        self.std_intrinsics = {n: float(self.std_intrinsics.get(n, np.nan)) for n in INTRINSIC_NAMES}
+        if self.std_extrinsics is None:
+            self.std_extrinsics = np.full((V, 6), np.nan)
+        self.std_extrinsics = np.array(self.std_extrinsics, dtype=np.float64).reshape(-1, 6)
+        if len(self.std_extrinsics) != V:
+            raise ValueError(
+                f"std_extrinsics: received {len(self.std_extrinsics)} row(s), expected {V}, one per view"
+            )
+        if self.points_per_view is None:
+            self.points_per_view = np.zeros(V, dtype=int)
+        self.points_per_view = np.array(self.points_per_view, dtype=int).reshape(-1)
+        if self.points_per_view.size != V:
+            raise ValueError(
+                f"points_per_view: received {self.points_per_view.size} value(s), expected {V}, one per view"
+            )
+        if self.residuals is not None:
+            self.residuals = [np.array(r, dtype=np.float64).reshape(-1, 2) for r in self.residuals]
+            if len(self.residuals) != V:
+                raise ValueError(f"residuals: received {len(self.residuals)} arrays, expected {V}, one per view")
+        if self.view_names is not None:
+            self.view_names = [str(n) for n in self.view_names]
+            if len(self.view_names) != V:
+                raise ValueError(f"view_names: received {len(self.view_names)} names, expected {V}, one per view")
+        if self.dist_model not in DIST_MODELS:
+            raise ValueError(f"dist_model: received {self.dist_model!r}, expected one of {', '.join(DIST_MODELS)}")
+
+    # ---------------------------------------------------------------- views
+    @property
+    def n_views(self) -> int:
+        """Number of views."""
+        return len(self.rvecs)
+
+    @property
+    def n_points(self) -> int:
+        """Total number of points over all views."""
+        return int(self.points_per_view.sum())
+
+    @property
+    def R(self) -> np.ndarray:
+        """Rotation matrices of the views, world -> camera, shape (V, 3, 3)."""
+        return _rotvec2matrix(self.rvecs)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Translations of the views, world -> camera, shape (V, 3) (= tvecs)."""
+        return self.tvecs
+
+    @property
+    def flags(self) -> int:
+        """The equivalent ``cv2.calibrateCamera`` flags (skew has none)."""
+        return opencv_flags(self.dist_model, self.fix_aspect_ratio, self.fix_principal_point)
+
+    # ------------------------------------------------------------ summary
+    def summary(self) -> str:
+        """A readable report: the model, K and dist with standard deviations, the errors.
+
+        Examples
+        --------
+        >>> r = CalibrationResult(K=np.diag([800.0, 800, 1]), dist=np.zeros(5), rvecs=np.zeros((1, 3)),
+        ...                       tvecs=[[0, 0, 1.0]], rms=0.1, per_view_rms=[0.1], image_size=(640, 480))
+        >>> print(r.summary().splitlines()[0])
+        Calibration: 1 views, 0 points, image 640 x 480 px
+        """
+        w, h = self.image_size
+        lines = [f"Calibration: {self.n_views} views, {self.n_points} points, image {w} x {h} px"]
+        model = [f"distortion {self.dist_model}", "skew estimated" if self.skew else "skew fixed at 0"]
+        if self.fix_aspect_ratio:
+            model.append(f"aspect ratio fixed at {self.K[0, 0] / self.K[1, 1]:.6g}")
+        if self.fix_principal_point:
+            model.append("principal point fixed")
+        lines.append("Model: " + ", ".join(model))
+        lines.append(f"RMS reprojection error: {self.rms:.4f} px")
+        lines.append("")
+        lines.append(f"  {'parameter':<10}{'value':>16}{'std':>14}")
+        values = dict(zip(INTRINSIC_NAMES, [self.K[0, 0], self.K[1, 1], self.K[0, 2], self.K[1, 2],
+                                             self.K[0, 1], *self.dist]))
+        for n in INTRINSIC_NAMES:
+            s = self.std_intrinsics[n]
+            std = "fixed" if s == 0 else f"{s:.4g}"
+            lines.append(f"  {n:<10}{values[n]:>16.8g}{std:>14}")
+        lines.append("")
+        lines.append("K =")
+        for row in self.K:
+            lines.append("  [" + "  ".join(f"{v:12.6f}" for v in row) + " ]")
+        lines.append("dist (k1, k2, p1, p2, k3) = [" + ", ".join(f"{v:.6g}" for v in self.dist) + "]")
+        lines.append("")
+        lines.append("Per-view RMS (px):")
+        worst = int(np.argmax(self.per_view_rms)) if self.n_views else -1
+        for i, e in enumerate(self.per_view_rms):
+            name = self.view_names[i] if self.view_names else f"view {i}"
+            mark = "   <- largest" if i == worst and self.n_views > 1 else ""
+            lines.append(f"  {name:<24}{e:8.4f}{mark}")
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.summary()
+
+    def __repr__(self) -> str:
+        return (f"CalibrationResult(fx={self.K[0, 0]:.6g}, fy={self.K[1, 1]:.6g}, cx={self.K[0, 2]:.6g}, "
+                f"cy={self.K[1, 2]:.6g}, dist={np.round(self.dist, 6).tolist()}, rms={self.rms:.4g}, "
+                f"n_views={self.n_views})")
+
+    # --------------------------------------------------------------- JSON
+    def to_dict(self) -> dict:
+        """A JSON-ready dict (lists and floats); :meth:`from_dict` inverts it exactly."""
+        return {
+            "format": _FORMAT,
+            "version": _VERSION,
+            "image_size": list(self.image_size),
+            "K": self.K.tolist(),
+            "dist": self.dist.tolist(),
+            "rvecs": self.rvecs.tolist(),
+            "tvecs": self.tvecs.tolist(),
+            "rms": self.rms,
+            "per_view_rms": self.per_view_rms.tolist(),
+            "std_intrinsics": dict(self.std_intrinsics),
+            "std_extrinsics": self.std_extrinsics.tolist(),
+            "skew": bool(self.skew),
+            "dist_model": self.dist_model,
+            "fix_aspect_ratio": bool(self.fix_aspect_ratio),
+            "fix_principal_point": bool(self.fix_principal_point),
+            "points_per_view": self.points_per_view.tolist(),
+            "view_names": self.view_names,
+            "residuals": None if self.residuals is None else [r.tolist() for r in self.residuals],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "CalibrationResult":
+        """Rebuild a result from :meth:`to_dict`'s output."""
+        if d.get("format") != _FORMAT:
+            raise ValueError(
+                f"calibration file: received format {d.get('format')!r}, expected {_FORMAT!r}"
+            )
+        keys = ("K", "dist", "rvecs", "tvecs", "rms", "per_view_rms", "image_size", "std_intrinsics",
+                "std_extrinsics", "skew", "dist_model", "fix_aspect_ratio", "fix_principal_point",
+                "points_per_view", "view_names", "residuals")
+        kw = {k: d[k] for k in keys if k in d}
+        # strict JSON has no NaN: to_json writes unknown numbers as null
+        if kw.get("rms", 0.0) is None:
+            kw["rms"] = np.nan
+        if "std_intrinsics" in kw:
+            kw["std_intrinsics"] = {n: np.nan if v is None else v for n, v in kw["std_intrinsics"].items()}
+        return cls(**kw)
+
+    def to_json(self) -> str:
+        """The result as strict JSON: floats written exactly, unknown (NaN) values as null."""
+        return json.dumps(_nan_to_none(self.to_dict()), indent=1, allow_nan=False)
+
+    # --------------------------------------------------------------- YAML
+    def to_opencv_yaml(self) -> str:
+        """The result as OpenCV FileStorage YAML (``%YAML:1.0``), readable by ``cv2.FileStorage``.
+
+        The keys are those of OpenCV's calibration sample, plus camlib's
+        model and standard deviations (``std_intrinsics`` in the order of
+        :data:`~camlib.calibration.refine.INTRINSIC_NAMES`).
+        """
+        w, h = self.image_size
+        out = ["%YAML:1.0", "---",
+               f"nframes: {self.n_views}",
+               f"image_width: {w}",
+               f"image_height: {h}",
+               f"flags: {self.flags}"]
+        if self.fix_aspect_ratio:
+            out.append(f"aspectRatio: {_num(self.K[0, 0] / self.K[1, 1])}")
+        out += _yaml_matrix("camera_matrix", self.K)
+        out += _yaml_matrix("distortion_coefficients", self.dist.reshape(5, 1))
+        out.append(f"avg_reprojection_error: {_num(self.rms)}")
+        out += _yaml_matrix("per_view_reprojection_errors", self.per_view_rms.reshape(-1, 1))
+        out += _yaml_matrix("extrinsic_parameters", np.hstack([self.rvecs, self.tvecs]))
+        out += _yaml_matrix("std_intrinsics", np.array([self.std_intrinsics[n] for n in INTRINSIC_NAMES]).reshape(-1, 1))
+        out += _yaml_matrix("std_extrinsics", self.std_extrinsics)
+        out += _yaml_matrix("points_per_view", self.points_per_view.reshape(-1, 1), "i")
+        out.append(f"skew_estimated: {int(bool(self.skew))}")
+        out.append(f'dist_model: "{self.dist_model}"')
+        out.append(f"fix_aspect_ratio: {int(bool(self.fix_aspect_ratio))}")
+        out.append(f"fix_principal_point: {int(bool(self.fix_principal_point))}")
+        if self.view_names:
+            names = ", ".join('"' + n.replace("\\", "/").replace('"', "'") + '"' for n in self.view_names)
+            out.append(f"view_names: [ {names} ]")
+        return "\n".join(out) + "\n"
+
+    @classmethod
+    def from_opencv_yaml(cls, path) -> "CalibrationResult":
+        """Read a FileStorage YAML file, camlib's or OpenCV's calibration sample's.
+
+        Only ``camera_matrix``, ``distortion_coefficients``, ``image_width``
+        and ``image_height`` are required; what a file lacks is left empty
+        (no views) or NaN (unknown deviations). The model is read from
+        camlib's keys, or else from OpenCV's ``flags``.
+        """
+        import cv2
+
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+        if not fs.isOpened():
+            raise ValueError(f"path: could not open {str(path)!r} as an OpenCV FileStorage file")
+        try:
+            def mat(name):
+                node = fs.getNode(name)
+                return None if node.empty() else node.mat()
+
+            def num(name, default=None):
+                node = fs.getNode(name)
+                return default if node.empty() else node.real()
+
+            K = mat("camera_matrix")
+            dist = mat("distortion_coefficients")
+            if K is None or dist is None or fs.getNode("image_width").empty():
+                raise ValueError(
+                    f"path: {str(path)!r} lacks camera_matrix, distortion_coefficients or "
+                    "image_width/image_height, expected an OpenCV calibration file"
+                )
+            size = (int(num("image_width")), int(num("image_height")))
+            ext = mat("extrinsic_parameters")
+            pv = mat("per_view_reprojection_errors")
+            if ext is None:  # no poses: no views (per-view errors without poses are dropped)
+                ext, pv = np.zeros((0, 6)), None
+            ext = ext.reshape(-1, 6)
+            pv = np.full(len(ext), np.nan) if pv is None else pv.astype(np.float64).ravel()
+            std = mat("std_intrinsics")
+            std_d = ({n: np.nan for n in INTRINSIC_NAMES} if std is None
+                     else dict(zip(INTRINSIC_NAMES, std.ravel().tolist())))
+            flags = int(num("flags", 0))
+            node = fs.getNode("dist_model")
+            if node.empty():
+                terms = [k for k, bit in (("k1", 32), ("k2", 64)) if not flags & bit]
+                if not flags & 8:
+                    terms += ["p1", "p2"]
+                if not flags & 128 and dist.size >= 5:
+                    terms.append("k3")
+                inv = {v: k for k, v in DIST_MODELS.items()}
+                dist_model = inv.get(tuple(terms), "k1k2p1p2k3")
+                skew = False
+                far, fpp = bool(flags & 2), bool(flags & 4)
+            else:
+                dist_model = node.string()
+                skew = bool(int(num("skew_estimated", 0)))
+                far = bool(int(num("fix_aspect_ratio", 0)))
+                fpp = bool(int(num("fix_principal_point", 0)))
+            se = mat("std_extrinsics")
+            ppv = mat("points_per_view")
+            names_node = fs.getNode("view_names")
+            names = None
+            if not names_node.empty():
+                names = [names_node.at(i).string() for i in range(names_node.size())]
+            return cls(
+                K=K, dist=dist.ravel(), rvecs=ext[:, :3], tvecs=ext[:, 3:], rms=num("avg_reprojection_error", np.nan),
+                per_view_rms=pv, image_size=size, std_intrinsics=std_d,
+                std_extrinsics=None if se is None else se.reshape(-1, 6), skew=skew, dist_model=dist_model,
+                fix_aspect_ratio=far, fix_principal_point=fpp,
+                points_per_view=None if ppv is None else ppv.ravel(), view_names=names,
+            )
+        finally:
+            fs.release()
+
+    # ------------------------------------------------------------- files
+    def save(self, path) -> Path:
+        """Write the result to ``path``: JSON for ``.json``, FileStorage YAML for ``.yml``/``.yaml``.
+
+        Returns the path. JSON keeps everything, residuals included, exactly;
+        YAML keeps everything but the residuals, with floats written to 17
+        significant digits (also exact).
+        """
+        p = Path(path)
+        ext = p.suffix.lower()
+        if ext == ".json":
+            p.write_text(self.to_json())
+        elif ext in (".yml", ".yaml"):
+            p.write_text(self.to_opencv_yaml())
+        else:
+            raise ValueError(f"path: received {str(p)!r}, expected a file name ending in .json, .yml or .yaml")
+        return p
+
+    @classmethod
+    def load(cls, path) -> "CalibrationResult":
+        """Read a result written by :meth:`save` (or an OpenCV calibration YAML file)."""
+        p = Path(path)
+        ext = p.suffix.lower()
+        if ext == ".json":
+            return cls.from_dict(json.loads(p.read_text()))
+        if ext in (".yml", ".yaml", ".xml"):
+            return cls.from_opencv_yaml(p)
+        raise ValueError(f"path: received {str(p)!r}, expected a file name ending in .json, .yml or .yaml")
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, CalibrationResult):
+            return NotImplemented
+        a, b = self.to_dict(), other.to_dict()
+        return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
+def _nan_to_none(x):
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    if isinstance(x, list):
+        return [_nan_to_none(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _nan_to_none(v) for k, v in x.items()}
+    return x
+
+
+def _vectors(x, name: str) -> np.ndarray:
+    """(V, 3) float64 copy of per-view vectors; OpenCV's (V, 3, 1) columns accepted."""
+    a = np.array(x, dtype=np.float64)
+    if a.ndim == 3 and a.shape[1:] == (3, 1):
+        a = a.reshape(-1, 3)
+    if a.size == 0:
+        return np.zeros((0, 3))
+    a = as_points(a, 3, name)
+    if a.ndim != 2:
+        raise ValueError(f"{name}: received an array of shape {a.shape}, expected (V, 3), one row per view")
+    return a
+
+
+def _num(v: float) -> str:
+    v = float(v)
+    if np.isnan(v):
+        return ".Nan"
+    if np.isinf(v):
+        return ".Inf" if v > 0 else "-.Inf"
+    return repr(v)
+
+
+def _yaml_matrix(name: str, a: np.ndarray, dt: str = "d") -> list:
+    a = np.asarray(a)
+    rows, cols = (a.shape[0], a.shape[1]) if a.ndim == 2 else (a.size, 1)
+    flat = a.ravel()
+    vals = [str(int(v)) for v in flat] if dt == "i" else [_num(v) for v in flat]
+    lines = [f"{name}: !!opencv-matrix", f"   rows: {rows}", f"   cols: {cols}", f"   dt: {dt}"]
+    if not vals:
+        return []  # an empty matrix is left out; the loader treats it as missing
+    chunks = [", ".join(vals[i:i + 4]) for i in range(0, len(vals), 4)]
+    lines.append("   data: [ " + ",\n       ".join(chunks) + " ]")
+    return lines
