@@ -30,7 +30,7 @@ data:
 
 test: env
 	@bash scripts/fetch_opencv_samples.sh data/opencv || echo "(tests on real photos will be skipped)"
-	$(BIN)/python -m pytest -n 2 --dist loadgroup $(NBVAL) tests camlib grader book solutions
+	$(BIN)/python -m pytest -n 2 --dist loadfile $(NBVAL) tests camlib grader book solutions
 
 exercises: env
 	$(BIN)/python -m grader.generate solutions exercises

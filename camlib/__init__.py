@@ -105,6 +105,12 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
+# ``collinearity`` names both a module and the function it defines. Importing
+# the submodule binds the package attribute to the module, so bind the function
+# now, once the module is loaded: later imports of ``camlib.collinearity`` find
+# it in sys.modules and leave the attribute alone.
+from camlib.collinearity import collinearity  # noqa: E402
+
 
 # Submodules reachable as attributes (``camlib.symbolic``) without an import.
 _SUBMODULES = ("symbolic", "notation", "plotting", "calibration")

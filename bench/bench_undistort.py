@@ -1,0 +1,150 @@
+"""Benchmark: camlib.undistort_points against cv2.undistortPoints on a strongly distorted lens.
+
+A script, not a test (``make bench``). In one run it draws ideal points
+uniformly over the image of a 640 x 480 camera (seeded), distorts them with
+the lens below, maps them to pixels, then undistorts the pixels with camlib and
+with OpenCV and compares both with the known ideal points. The target (issue 2,
+item 7): camlib's largest error <= 1e-6 px, at <= 2 x the time of
+``cv2.undistortPoints`` with its defaults (which leaves about 0.3 px of error
+on this lens). OpenCV iterated to convergence (a ``criteria`` with EPS) is
+printed for comparison, off target.
+
+The lens (OpenCV's order k1, k2, p1, p2, k3): k1 = -0.35 (strong barrel),
+k2 = 0.08, p1 = 0.001, p2 = -0.0005, k3 = -0.01; K has f = 540 px and the
+principal point at the image centre, (319.5, 239.5) in OpenCV's pixel-centre
+convention. The image corners are at the normalised radius 0.74, where this
+lens moves points by 66 px.
+
+Errors are measured in pixels: ``|result - truth|`` in normalised units, times
+the focal lengths (the largest Euclidean distance over all points), and as a
+reprojection check, the distance between the input pixels and the result
+distorted again and mapped to pixels (camlib's forward model). Timings are
+the best of several rounds (``time.perf_counter``), camlib and OpenCV
+alternating so that a busy machine slows both alike.
+
+    python bench/bench_undistort.py [--n 10000] [--repeats 200] [--strict]
+
+Exit status: 1 with ``--strict`` if a target is missed, else 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import cv2  # noqa: E402
+
+import camlib  # noqa: E402
+
+TARGET_ERROR_PX = 1e-6
+TARGET_RATIO = 2.0
+
+WIDTH, HEIGHT = 640, 480
+F = 540.0
+K = np.array([[F, 0.0, 319.5], [0.0, F, 239.5], [0.0, 0.0, 1.0]])
+DIST = np.array([-0.35, 0.08, 0.001, -0.0005, -0.01])
+CV_CONVERGED = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+
+
+def make_points(n: int, seed: int = 20261214):
+    """``n`` ideal normalised points over the image, and their distorted pixels."""
+    rng = np.random.default_rng(seed)
+    ideal_pixels = rng.uniform([-0.5, -0.5], [WIDTH - 0.5, HEIGHT - 0.5], (n, 2))
+    truth = (ideal_pixels - K[:2, 2]) / [K[0, 0], K[1, 1]]
+    pixels = camlib.norm2image(camlib.distort(truth, DIST), K)
+    return truth, np.ascontiguousarray(pixels)
+
+
+def error_px(points_norm: np.ndarray, truth: np.ndarray) -> float:
+    """Largest distance, in pixels, between normalised points and the truth."""
+    d = (points_norm - truth) * [K[0, 0], K[1, 1]]
+    return float(np.max(np.hypot(d[:, 0], d[:, 1])))
+
+
+def reprojection_px(points_norm: np.ndarray, pixels: np.ndarray) -> float:
+    """Largest distance, in pixels, between the re-distorted result and the input pixels."""
+    again = camlib.norm2image(camlib.distort(points_norm, DIST), K)
+    return float(np.max(np.hypot(*(again - pixels).T)))
+
+
+def best_times(fns, repeats: int) -> list[float]:
+    """Best wall time of each function over ``repeats`` rounds, the functions interleaved."""
+    best = [float("inf")] * len(fns)
+    for _ in range(repeats):
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return best
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=10_000, help="number of points (default 1e4)")
+    ap.add_argument("--repeats", type=int, default=200, help="timing rounds, best kept (default 200)")
+    ap.add_argument("--seed", type=int, default=20261214, help="seed of the points")
+    ap.add_argument("--strict", action="store_true", help="exit 1 if a target is missed")
+    args = ap.parse_args(argv)
+
+    print(
+        f"python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}, "
+        f"camlib {camlib.__version__}, {os.cpu_count()} CPU(s), OpenCV threads {cv2.getNumThreads()}"
+    )
+    truth, pixels = make_points(args.n, args.seed)
+    pixels_cv = pixels.reshape(-1, 1, 2)
+    print(
+        f"undistort {args.n:.0e} points of a {WIDTH}x{HEIGHT} camera, f = {F:g} px, "
+        f"dist (k1, k2, p1, p2, k3) = {tuple(float(c) for c in DIST)}"
+    )
+    shift = error_px(camlib.image2norm(pixels, K), truth)
+    print(f"largest distortion: {shift:.1f} px; best of {args.repeats}")
+
+    def run_camlib():
+        return camlib.undistort_points(pixels, K, DIST)
+
+    def run_cv2():
+        return cv2.undistortPoints(pixels_cv, K, DIST)
+
+    def run_cv2_converged():
+        return cv2.undistortPoints(pixels_cv, K, DIST, criteria=CV_CONVERGED)
+
+    ours = run_camlib()
+    theirs = run_cv2().reshape(-1, 2)
+    converged = run_cv2_converged().reshape(-1, 2)
+    t_ours, t_cv, t_conv = best_times([run_camlib, run_cv2, run_cv2_converged], args.repeats)
+
+    rows = [
+        ("camlib.undistort_points", t_ours, ours),
+        ("cv2.undistortPoints (defaults)", t_cv, theirs),
+        ("cv2.undistortPoints (EPS 1e-12, <= 100 it.)", t_conv, converged),
+    ]
+    print(f"{'':<44} {'time (ms)':>10} {'/ cv2':>7} {'max error (px)':>15} {'reprojection (px)':>18}")
+    for label, t, result in rows:
+        print(
+            f"{label:<44} {t * 1e3:>10.3f} {t / t_cv:>7.2f} {error_px(result, truth):>15.2e} "
+            f"{reprojection_px(result, pixels):>18.2e}"
+        )
+
+    err = error_px(ours, truth)
+    ratio = t_ours / t_cv
+    ok_error = err <= TARGET_ERROR_PX
+    ok_time = ratio <= TARGET_RATIO
+    print(
+        f"target: error <= {TARGET_ERROR_PX:g} px: {'PASS' if ok_error else 'FAIL'} ({err:.2e} px); "
+        f"time <= {TARGET_RATIO:g} x cv2: {'PASS' if ok_time else 'FAIL'} ({ratio:.2f} x)"
+    )
+    if args.strict and not (ok_error and ok_time):
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
