@@ -53,6 +53,12 @@ def _to_float_array(x, name: str) -> np.ndarray:
     if x is None:
         raise ValueError(f"{name}: received None, expected an array of numbers")
     try:
+        complex_input = np.iscomplexobj(x)
+    except (TypeError, ValueError):  # ragged input: reported below
+        complex_input = False
+    if complex_input:
+        raise ValueError(f"{name}: received {_describe(x)} of complex numbers, expected real numbers")
+    try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise ValueError(
@@ -148,7 +154,7 @@ def as_vector(x, n: int, name: str, *, column_ok: bool = True, finite: bool = Tr
     ValueError: t: received an array of shape (2,), expected shape (3,) or (3, 1)
     """
     a = _to_float_array(x, name)
-    ok = a.shape == (n,) or (column_ok and a.shape in ((n, 1), (1, n)))
+    ok = a.shape == (n,) or (column_ok and a.shape == (n, 1))
     if not ok:
         alt = f" or ({n}, 1)" if column_ok else ""
         raise ValueError(f"{name}: received an array of shape {a.shape}, expected shape ({n},){alt}")

@@ -214,7 +214,7 @@ class Camera:
         >>> cam.project([[0.5, 0.0, 1.0]])
         array([[700., 240.]])
         """
-        return _projection.project(points_world, self.K, self.dist, self.R, self.t, behind=behind)
+        return _projection._project(points_world, self.K, self.dist, self.R, self.t, behind, "points_world")
 
     def backproject(self, pixels) -> tuple[np.ndarray, np.ndarray]:
         """Pixels ``(..., N, 2)`` to world rays ``(origins, unit directions)``: :func:`camlib.projection.backproject`.
@@ -250,7 +250,14 @@ class Camera:
         return _pose.world2cam(points_world, self.R, self.t)
 
     def cam2world(self, points_cam) -> np.ndarray:
-        """Camera-frame points to the world frame: :func:`camlib.pose.cam2world`."""
+        """Camera-frame points to the world frame: :func:`camlib.pose.cam2world`.
+
+        Examples
+        --------
+        >>> cam = Camera([[800.0, 0, 320], [0, 800, 240], [0, 0, 1]], t=[0.0, 0.0, 2.0])
+        >>> cam.cam2world([[0.0, 0.0, 2.0]])
+        array([[0., 0., 0.]])
+        """
         return _pose.cam2world(points_cam, self.R, self.t)
 
     # -- derived quantities ------------------------------------------------

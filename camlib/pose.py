@@ -76,12 +76,12 @@ def translation_matrix(t) -> np.ndarray:
     return T
 
 
-def scale_matrix(s) -> np.ndarray:
+def scale_matrix(scale) -> np.ndarray:
     r"""The 4x4 homogeneous scale ``S(s_x, s_y, s_z) = diag(s_x, s_y, s_z, 1)``.
 
     Parameters
     ----------
-    s : array_like, shape (3,)
+    scale : array_like, shape (3,)
         Scale factors, each ``> 0`` (dimensionless).
 
     Returns
@@ -100,7 +100,7 @@ def scale_matrix(s) -> np.ndarray:
     array([1., 2., 3., 1.])
     """
     S = np.eye(4)
-    S[:3, :3] = np.diag(_as_scale(s, "s"))
+    S[:3, :3] = np.diag(_as_scale(scale, "scale"))
     return S
 
 

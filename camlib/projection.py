@@ -93,7 +93,7 @@ def _project_block(p, K, d, R, t, out) -> np.ndarray | None:
     return None if all_front else front
 
 
-def _raise_behind(flat, R, t, shape, first: int) -> None:
+def _raise_behind(flat, R, t, shape, first: int, name: str = "points") -> None:
     """Raise the error of ``behind="raise"``; ``first`` is the flat index of the first bad point."""
     z = flat @ (R[2] if R is not None else np.array([0.0, 0.0, 1.0]))
     if t is not None:
@@ -101,7 +101,7 @@ def _raise_behind(flat, R, t, shape, first: int) -> None:
     count = max(int(np.count_nonzero(~(z > 0))), 1)
     index = tuple(int(i) for i in np.unravel_index(first, shape))
     raise ValueError(
-        f"points: received {count} point(s) on or behind the camera "
+        f"{name}: received {count} point(s) on or behind the camera "
         f"(z_c <= 0 in the camera frame), the first at index {index}; "
         "expected z_c > 0, or pass behind='nan' to get NaN for them"
     )
@@ -173,7 +173,12 @@ def project(points, K, dist=None, R=None, t=None, *, behind: str = "nan") -> np.
     >>> project([[0.5, 0.0, 1.0]], K, dist=[-0.2, 0, 0, 0])  # barrel: r = 0.5 -> 0.475
     array([[700., 240.]])
     """
-    pts = as_points(points, 3, "points")
+    return _project(points, K, dist, R, t, behind, "points")
+
+
+def _project(points, K, dist, R, t, behind: str, name: str) -> np.ndarray:
+    """:func:`project`, with the points' argument named ``name`` in errors."""
+    pts = as_points(points, 3, name)
     K = as_intrinsics(K)
     d = as_dist(dist)
     R, t = _pose(R, t)
@@ -189,7 +194,7 @@ def project(points, K, dist=None, R=None, t=None, *, behind: str = "nan") -> np.
         front = _project_block(flat[start:stop], K, d, R, t, flat_out[start:stop])
         if front is not None and behind == "raise":
             first = start + int(np.argmin(front))
-            _raise_behind(flat, R, t, pts.shape[:-1], first)
+            _raise_behind(flat, R, t, pts.shape[:-1], first, name)
     return out
 
 

@@ -204,6 +204,18 @@ def elementary_rotation(axis: str, angle) -> np.ndarray:
 
     and its cyclic permutations for ``y`` and ``z``.
 
+    Parameters
+    ----------
+    axis : {"x", "y", "z"}
+        The coordinate axis to rotate about.
+    angle : float
+        The angle in radians, counter-clockwise looking down the axis.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        The rotation matrix.
+
     Examples
     --------
     >>> np.round(elementary_rotation("z", np.pi / 2), 12) + 0.0

@@ -106,7 +106,7 @@ def test_noise_free_two_views_without_skew():
 
 
 @pytest.mark.parametrize("opts", [dict(fix_aspect_ratio=True, aspect_ratio=812.0 / 797.0),
-                                  dict(fix_principal_point=True, principal_point=(321.5, 238.0))])
+                                  dict(fix_principal_point=True, principal_point_px=(321.5, 238.0))])
 def test_noise_free_with_fixed_parameters(opts):
     obj, img, _ = make_views(6, seed=2)
     res = calibrate(obj, img, SIZE, **opts)

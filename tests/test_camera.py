@@ -205,5 +205,5 @@ def test_bad_image_size(size):
 
 
 def test_bad_points_for_project(cam):
-    with pytest.raises(ValueError, match=r"points: received an array of shape \(3,\)"):
+    with pytest.raises(ValueError, match=r"^points_world: received an array of shape \(3,\)"):
         cam.project([0.0, 0.0, 1.0])

@@ -25,22 +25,8 @@ from camlib.notation import FRAMES, NOTATION
 
 IDENTIFIER = re.compile(r"^[A-Za-z_]\w*$")
 
-DEFECTS = {
-    ("named", "calibrate-principal_point"): (
-        "camlib/calibration/calibrate.py calibrate: its principal_point is OpenCV's (cx, cy) in pixels, "
-        "while the table (and intrinsics_from_physical, plane2sensor, Camera.from_physical) use "
-        "principal_point for (c_x, c_y) in sensor widths; rename it (e.g. principal_point_px) or give "
-        "the pixel quantity its own row in the table"
-    ),
-    ("synonym", "project-points"): (
-        "camlib/projection.py project: the world points are called 'points', the table's name is "
-        "points_world (as in world2cam, collinearity and Camera.project, whose errors then name "
-        "the wrong argument)"
-    ),
-    ("synonym", "scale_matrix-s"): (
-        "camlib/pose.py scale_matrix: the scale (s_x, s_y, s_z) is called 's', the table's name is "
-        "scale (as in pose_matrix, world2cam, cam2world)"
-    ),
+DEFECTS: dict[tuple[str, str], str] = {
+    # (kind, case) -> why it fails; empty while camlib has no known defect.
 }
 
 
@@ -158,10 +144,24 @@ DESCRIBED = [
 ]
 
 
+# Arguments whose name an issue fixed, against the table: (function, argument) -> why.
+FIXED_NAMES = {
+    ("project", "points"): "issue 2 fixes the entry point as camlib.project(points, K, dist=None, R=None, t=None)",
+}
+
+
+def test_fixed_names_are_still_the_signature():
+    """Each exception to the table is still what the signature says (else drop it)."""
+    for (fname, pname) in FIXED_NAMES:
+        assert pname in _params(CALLABLES[fname]), (fname, pname)
+
+
 def _synonym_cases():
     cases = []
     for fname, obj in CALLABLES.items():
         for pname, (typ, desc) in _param_docs(obj).items():
+            if (fname, pname) in FIXED_NAMES:
+                continue
             for pattern, type_pattern, key in DESCRIBED:
                 if re.search(pattern, desc) and re.search(type_pattern, typ):
                     cases.append(_case("synonym", f"{fname}-{pname}", pname, NOTATION[key].camlib, desc))

@@ -164,7 +164,7 @@ def test_non_finite_input_is_rejected():
 def test_non_positive_scale_is_rejected(s):
     with pytest.raises(ValueError, match=r"scale\[[12]\]: received .*expected a finite number > 0"):
         world2cam([[0.0, 0.0, 1.0]], np.eye(3), [0.0, 0.0, 0.0], scale=s)
-    with pytest.raises(ValueError, match=r"s\[[12]\]"):
+    with pytest.raises(ValueError, match=r"^scale\[[12]\]"):
         scale_matrix(s)
 
 

@@ -42,45 +42,8 @@ import camlib
 # every case of that kind.
 # ---------------------------------------------------------------------------
 
-DEFECTS = {
-    ("complex", ""): (
-        "camlib/_validate.py _to_float_array: np.asarray(x, dtype=float64) casts complex input to its "
-        "real part with only a ComplexWarning; reject complex dtypes with a ValueError naming the argument"
-    ),
-    ("doc_sections", "elementary_rotation"): (
-        "camlib/rotation.py elementary_rotation: the docstring has no Parameters and no Returns section"
-    ),
-    ("doc_params", "elementary_rotation"): (
-        "camlib/rotation.py elementary_rotation: the docstring documents none of its parameters (axis, angle)"
-    ),
-    ("method_doc", "Camera.cam2world"): (
-        "camlib/camera.py Camera.cam2world: the docstring has no Examples section (doctest)"
-    ),
-    ("reject", "Camera.project"): (
-        "camlib/camera.py Camera.project names its argument points_world, but the error comes from "
-        "project(points, ...) and names 'points'"
-    ),
-    ("behind_raise", "Camera.project"): (
-        "camlib/camera.py Camera.project: the behind='raise' error names 'points', not its argument points_world"
-    ),
-    ("broadcast", "project-t_row"): (
-        "camlib/_validate.py as_vector: with column_ok it also accepts a (1, 3) row, which its own message "
-        "('expected shape (3,) or (3, 1)') and CONTRIBUTING ('t (3,) or (3, 1)') exclude"
-    ),
-    ("broadcast", "world2cam-t_row"): (
-        "camlib/_validate.py as_vector accepts t of shape (1, 3) (see project-t_row)"
-    ),
-    ("broadcast", "Camera-t_row"): (
-        "camlib/_validate.py as_vector accepts t of shape (1, 3) (see project-t_row)"
-    ),
-    ("alias", "render_chessboard"): (
-        "camlib/calibration/synthetic.py render_chessboard returns the caller's float64 R and t as "
-        "SyntheticView.R, .t (as_rotation / as_vector do not copy); low impact"
-    ),
-    ("alias", "synthetic_calibration_set"): (
-        "camlib/calibration/synthetic.py synthetic_calibration_set returns the caller's float64 K (and dist) "
-        "as SyntheticSet.K, .dist (as_intrinsics / as_dist do not copy); low impact"
-    ),
+DEFECTS: dict[tuple[str, str], str] = {
+    # (kind, case) -> why it fails; empty while camlib has no known defect.
 }
 
 
@@ -115,7 +78,7 @@ PUBLIC, IMPORT_FAILED = _public()
 
 def _need(name: str):
     if name in IMPORT_FAILED:
-        pytest.skip(f"camlib.{name} does not import yet: {IMPORT_FAILED[name]}")
+        pytest.fail(f"camlib.{name} does not import: {IMPORT_FAILED[name]}")
     return PUBLIC[name]
 
 

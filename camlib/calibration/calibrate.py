@@ -145,7 +145,7 @@ def _pose_from_projection(P: np.ndarray, K: np.ndarray):
 def calibrate(object_points, image_points, image_size, *, skew: bool = False,
               dist_model: str = "k1k2p1p2k3", fix_aspect_ratio: bool = False,
               aspect_ratio: float = 1.0, fix_principal_point: bool = False,
-              principal_point=None, view_names=None, method: str = "schur",
+              principal_point_px=None, view_names=None, method: str = "schur",
               max_nfev: int | None = None, callback=None, verbose: bool = False) -> CalibrationResult:
     """Calibrate a camera from views of a target with known points.
 
@@ -179,10 +179,13 @@ def calibrate(object_points, image_points, image_size, *, skew: bool = False,
     aspect_ratio : float
         The fixed :math:`f_x / f_y` (1: square pixels).
     fix_principal_point : bool
-        Keep the principal point at ``principal_point``
+        Keep the principal point at ``principal_point_px``
         (``cv2.CALIB_FIX_PRINCIPAL_POINT``).
-    principal_point : (float, float), optional
-        The fixed principal point (used with ``fix_principal_point`` only).
+    principal_point_px : (float, float), optional
+        The fixed principal point ``(c_u, c_v)`` in pixels (used with
+        ``fix_principal_point`` only). The ``_px`` tells it from the slides'
+        ``principal_point`` (c_x, c_y) in sensor units of
+        :func:`camlib.intrinsics.intrinsics_from_physical`.
         Default: the image centre ``((width - 1) / 2, (height - 1) / 2)``,
         where OpenCV puts it.
     view_names : list of str, optional
@@ -240,10 +243,12 @@ def calibrate(object_points, image_points, image_size, *, skew: bool = False,
     say = print if verbose else (lambda *a, **k: None)
 
     pp = np.array([(size[0] - 1) / 2.0, (size[1] - 1) / 2.0])
-    if principal_point is not None:
-        pp = np.asarray(principal_point, dtype=np.float64).reshape(-1)
+    if principal_point_px is not None:
+        pp = np.asarray(principal_point_px, dtype=np.float64).reshape(-1)
         if pp.shape != (2,) or not np.all(np.isfinite(pp)):
-            raise ValueError(f"principal_point: received {principal_point!r}, expected (cx, cy) in pixels")
+            raise ValueError(
+                f"principal_point_px: received {principal_point_px!r}, expected (c_u, c_v) in pixels"
+            )
     a = as_positive(aspect_ratio, "aspect_ratio")
 
     flat = [planarity(o) < PLANAR_TOL for o in obj]

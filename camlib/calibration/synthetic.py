@@ -325,7 +325,7 @@ def render_chessboard(
     if noise_sigma > 0:
         img += rng.normal(0.0, float(noise_sigma), img.shape)
     image = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    return SyntheticView(image, corners, R, t)
+    return SyntheticView(image, corners, R.copy(), t.copy())
 
 
 class SyntheticSet(NamedTuple):
@@ -442,8 +442,8 @@ def synthetic_calibration_set(
         images=[v.image for v in views],
         corners=[v.corners for v in views],
         object_points=[model.copy() for _ in views],
-        K=K,
-        dist=d,
+        K=K.copy(),
+        dist=d.copy(),
         R=[v.R for v in views],
         t=[v.t for v in views],
         image_size=(width, height),
