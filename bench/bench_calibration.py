@@ -22,10 +22,7 @@ Exit status: 1 if the RMS errors differ by more than 1e-6 px, or (with
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +34,7 @@ import cv2  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 import camlib  # noqa: E402
+from _common import best_times, print_environment  # noqa: E402
 from camlib.calibration.targets import chessboard_points  # noqa: E402
 
 RMS_TARGET = 1e-6  # px
@@ -66,16 +64,6 @@ def views(n_views: int, noise: float, seed: int, dist=DIST5):
         obj.append(BOARD.astype(np.float32))
         img.append((p + rng.normal(0.0, noise, p.shape)).astype(np.float32))
     return obj, img
-
-
-def best_times(fns, repeats: int) -> list[float]:
-    best = [float("inf")] * len(fns)
-    for _ in range(repeats):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            fn()
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return best
 
 
 def speed(repeats: int) -> tuple[float, float]:
@@ -173,8 +161,7 @@ def main(argv=None) -> int:
     ap.add_argument("--strict", action="store_true", help="fail when the time ratio misses its target")
     ap.add_argument("--no-figure", action="store_true")
     args = ap.parse_args(argv)
-    print(f"python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}, "
-          f"camlib {camlib.__version__}, {os.cpu_count()} CPU(s), OpenCV threads {cv2.getNumThreads()}")
+    print_environment()
     d_rms, ratio = speed(args.repeats)
     noises = [0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]
     n_views_list = [2, 3, 4, 6, 8, 10, 12, 15]

@@ -21,10 +21,7 @@ reported (it can slow numpy's BLAS, which ``project`` uses for R X once).
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import cv2  # noqa: E402
 
 import camlib  # noqa: E402
+from _common import best_times, print_environment  # noqa: E402
 
 TARGET = 0.25  # camlib time / OpenCV time, five distortion terms
 
@@ -57,38 +55,6 @@ def scene(n: int, seed: int = 20261214):
     cam[:, :2] = rng.uniform(-0.5, 0.5, (n, 2)) * cam[:, 2:]
     points = (cam - t) @ R  # R^T (X_c - t), as rows
     return np.ascontiguousarray(points), R, rvec, t
-
-
-def best_times(fns, repeats: int) -> list[float]:
-    """Best wall time of each function over ``repeats`` rounds, the functions interleaved."""
-    best = [float("inf")] * len(fns)
-    for _ in range(repeats):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            fn()
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return best
-
-
-def print_environment() -> None:
-    print(
-        f"python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}, "
-        f"camlib {camlib.__version__}, {os.cpu_count()} CPU(s), "
-        f"OpenCV threads {cv2.getNumThreads()}"
-    )
-    for var in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-        if var in os.environ:
-            print(f"  {var}={os.environ[var]} (left as it is)")
-    try:
-        from threadpoolctl import threadpool_info
-    except ImportError:
-        print("  threadpoolctl is not installed: BLAS kernel not reported")
-    else:
-        for pool in threadpool_info():
-            print(
-                f"  {pool.get('internal_api')}: {pool.get('num_threads')} thread(s), "
-                f"architecture {pool.get('architecture')}, {pool.get('version')}"
-            )
 
 
 def main(argv=None) -> int:

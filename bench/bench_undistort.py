@@ -30,10 +30,7 @@ Exit status: 1 with ``--strict`` if a target is missed, else 0.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +40,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import cv2  # noqa: E402
 
 import camlib  # noqa: E402
+from _common import best_times, print_environment  # noqa: E402
 
 TARGET_ERROR_PX = 1e-6
 TARGET_RATIO = 2.0
@@ -75,17 +73,6 @@ def reprojection_px(points_norm: np.ndarray, pixels: np.ndarray) -> float:
     return float(np.max(np.hypot(*(again - pixels).T)))
 
 
-def best_times(fns, repeats: int) -> list[float]:
-    """Best wall time of each function over ``repeats`` rounds, the functions interleaved."""
-    best = [float("inf")] * len(fns)
-    for _ in range(repeats):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            fn()
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return best
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10_000, help="number of points (default 1e4)")
@@ -94,10 +81,7 @@ def main(argv=None) -> int:
     ap.add_argument("--strict", action="store_true", help="exit 1 if a target is missed")
     args = ap.parse_args(argv)
 
-    print(
-        f"python {platform.python_version()}, numpy {np.__version__}, OpenCV {cv2.__version__}, "
-        f"camlib {camlib.__version__}, {os.cpu_count()} CPU(s), OpenCV threads {cv2.getNumThreads()}"
-    )
+    print_environment()
     truth, pixels = make_points(args.n, args.seed)
     pixels_cv = pixels.reshape(-1, 1, 2)
     print(

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from camlib._validate import as_matrix, as_points
-from camlib.calibration.homography import normalising_similarity
+from camlib.calibration.homography import _dlt_design, normalising_similarity
 
 __all__ = ["dlt_projection_matrix", "rq", "decompose_projection_matrix", "planarity"]
 
@@ -112,13 +112,7 @@ def dlt_projection_matrix(points_world, pixels, *, planar_tol: float = 1e-6) -> 
     T2 = normalising_similarity(uv)
     Xn = X @ T3[:3, :3].T + T3[:3, 3]
     un = uv @ T2[:2, :2].T + T2[:2, 2]
-    n = len(X)
-    Xt = np.column_stack([Xn, np.ones(n)])
-    A = np.zeros((2 * n, 12))
-    A[0::2, 0:4] = Xt
-    A[0::2, 8:12] = -un[:, :1] * Xt
-    A[1::2, 4:8] = Xt
-    A[1::2, 8:12] = -un[:, 1:] * Xt
+    A = _dlt_design(np.column_stack([Xn, np.ones(len(Xn))]), un)
     _, sv, Vt = np.linalg.svd(A, full_matrices=False)
     if sv[-2] <= 1e-12 * sv[0]:
         raise ValueError(
@@ -127,7 +121,7 @@ def dlt_projection_matrix(points_world, pixels, *, planar_tol: float = 1e-6) -> 
         )
     P = np.linalg.solve(T2, Vt[-1].reshape(3, 4) @ T3)
     P = P / np.linalg.norm(P[2, :3])
-    depth = np.column_stack([X, np.ones(n)]) @ P[2]
+    depth = np.column_stack([X, np.ones(len(X))]) @ P[2]
     if np.median(depth) < 0:
         P = -P
     return P

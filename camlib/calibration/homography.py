@@ -84,6 +84,23 @@ def apply_homography(H, points) -> np.ndarray:
     return np.stack([u, v], axis=-1)
 
 
+def _dlt_design(points_h, targets) -> np.ndarray:
+    """The DLT's linear system ``A m = 0`` for ``alpha (u, v, 1) = M X``.
+
+    ``points_h`` (n, k) are homogeneous source points (k = 3 for a homography,
+    4 for a projection matrix), ``targets`` (n, 2) their images. Each pair gives
+    the rows ``[X, 0, -u X]`` and ``[0, X, -v X]`` of the (2n, 3k) matrix ``A``,
+    whose null vector is ``M`` read row by row.
+    """
+    n, k = points_h.shape
+    A = np.zeros((2 * n, 3 * k))
+    A[0::2, 0:k] = points_h
+    A[0::2, 2 * k:] = -targets[:, :1] * points_h
+    A[1::2, k:2 * k] = points_h
+    A[1::2, 2 * k:] = -targets[:, 1:] * points_h
+    return A
+
+
 def _check_pair(src, dst, need: int = 4):
     src = as_points(src, 2, "points_src")
     dst = as_points(dst, 2, "points_dst")
@@ -145,13 +162,7 @@ def homography_dlt(points_src, points_dst) -> np.ndarray:
     Td = normalising_similarity(dst)
     s = src @ Ts[:2, :2].T + Ts[:2, 2]
     d = dst @ Td[:2, :2].T + Td[:2, 2]
-    n = len(s)
-    xt = np.column_stack([s, np.ones(n)])
-    A = np.zeros((2 * n, 9))
-    A[0::2, 0:3] = xt
-    A[0::2, 6:9] = -d[:, :1] * xt
-    A[1::2, 3:6] = xt
-    A[1::2, 6:9] = -d[:, 1:] * xt
+    A = _dlt_design(np.column_stack([s, np.ones(len(s))]), d)
     if len(A) < 9:  # four points: pad to square so that the null vector is returned
         A = np.vstack([A, np.zeros((9 - len(A), 9))])
     _, sv, Vt = np.linalg.svd(A, full_matrices=False)
