@@ -128,14 +128,16 @@ def _bwrap_base(job_dir: Path, hide: list[Path], limits: Limits) -> list[str]:
     hidden = [h for h in _outermost([p for p in candidates if p.exists()]) if not _under(h.resolve(), Path("/tmp"))]
     for h in hidden:
         cmd += ["--size", str(1 << 20), "--tmpfs", str(h)]
+    cmd += ["--size", str(limits.tmp_mb << 20), "--tmpfs", "/tmp"]
     # The interpreter, its standard library and the environment's packages,
-    # bound back read-only where a hidden folder covers them.
+    # bound back read-only where a hidden folder or the private /tmp covers
+    # them (a checkout, and its .venv, may live under /tmp).
     keep = [Path(sys.prefix), Path(sys.prefix).resolve(), Path(sys.base_prefix).resolve(),
             Path(os.path.realpath(sys.executable)).parent] + [Path(s).resolve() for s in site_dirs()]
     for k in _outermost(keep):
-        if any(_under(k, h) for h in hidden):
+        if any(_under(k, h) for h in [*hidden, Path("/tmp")]):
             cmd += ["--ro-bind", str(k), str(k)]
-    cmd += ["--size", str(limits.tmp_mb << 20), "--tmpfs", "/tmp", "--bind", str(job_dir), _SANDBOX_JOB]
+    cmd += ["--bind", str(job_dir), _SANDBOX_JOB]
     for h in hidden:
         cmd += ["--remount-ro", str(h)]
     cmd += [
