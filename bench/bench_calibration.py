@@ -91,6 +91,15 @@ def speed(repeats: int) -> tuple[float, float]:
     ratio = t_cam / t_cv
     print(f"   time camlib {t_cam * 1e3:.1f} ms, OpenCV {t_cv * 1e3:.1f} ms (best of {repeats}): "
           f"ratio {ratio:.2f} (target <= {RATIO_TARGET:g})")
+    # The same refinement through scipy.optimize.least_squares (same analytic
+    # Jacobian), for the record: why camlib's default solver is its own.
+    for method, what in (("lm", "least_squares 'lm', dense Jacobian"), ("trf", "least_squares 'trf', sparse Jacobian")):
+        def run_scipy(method=method):
+            return camlib.calibrate(obj64, img64, SIZE, dist_model="k1k2p1p2k3", method=method)
+        alt = run_scipy()
+        t_alt, = best_times([run_scipy], max(3, repeats // 3))
+        print(f"   camlib with {what}: RMS difference {alt.rms - res.rms:+.1e} px, "
+              f"time {t_alt * 1e3:.1f} ms, ratio to OpenCV {t_alt / t_cv:.2f}")
     return abs(res.rms - cv[0]), ratio
 
 

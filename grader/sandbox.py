@@ -123,22 +123,31 @@ def site_dirs() -> list[str]:
 def _bwrap_base(job_dir: Path, hide: list[Path], limits: Limits) -> list[str]:
     bwrap = shutil.which("bwrap")
     cmd = [bwrap, "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc"]
-    # /tmp is replaced by a private tmpfs anyway: what lies under it is hidden already.
+    tmp = Path("/tmp")
     candidates = [Path(p) for p in hide] + [Path("/root"), Path("/home")]
-    hidden = [h for h in _outermost([p for p in candidates if p.exists()]) if not _under(h.resolve(), Path("/tmp"))]
-    for h in hidden:
+    outer = _outermost([p for p in candidates if p.exists()])
+    # /tmp becomes a private tmpfs, which hides what lies under it; hidden
+    # folders under /tmp (the checkout, when it lives there) are covered again
+    # by empty read-only folders, so that writing into them fails as it does
+    # for the folders outside /tmp.
+    above = [h for h in outer if not _under(h.resolve(), tmp)]
+    below = [h for h in outer if _under(h.resolve(), tmp) and h.resolve() != tmp]
+    if _under(CHECKOUT, tmp):
+        below = _outermost([*below, CHECKOUT])
+    for h in above:
         cmd += ["--size", str(1 << 20), "--tmpfs", str(h)]
     cmd += ["--size", str(limits.tmp_mb << 20), "--tmpfs", "/tmp"]
+    for h in below:
+        cmd += ["--size", str(1 << 20), "--tmpfs", str(h)]
     # The interpreter, its standard library and the environment's packages,
-    # bound back read-only where a hidden folder or the private /tmp covers
-    # them (a checkout, and its .venv, may live under /tmp).
+    # bound back read-only where a hidden folder or the private /tmp covers them.
     keep = [Path(sys.prefix), Path(sys.prefix).resolve(), Path(sys.base_prefix).resolve(),
             Path(os.path.realpath(sys.executable)).parent] + [Path(s).resolve() for s in site_dirs()]
     for k in _outermost(keep):
-        if any(_under(k, h) for h in [*hidden, Path("/tmp")]):
+        if any(_under(k, h) for h in [*above, *below, tmp]):
             cmd += ["--ro-bind", str(k), str(k)]
     cmd += ["--bind", str(job_dir), _SANDBOX_JOB]
-    for h in hidden:
+    for h in [*above, *below]:
         cmd += ["--remount-ro", str(h)]
     cmd += [
         "--unshare-all", "--unshare-user", "--uid", str(_NOBODY), "--gid", str(_NOBODY),
