@@ -73,14 +73,18 @@ FRAMES = {
 
 
 def as_markdown() -> str:
-    """The notation table as a Markdown table, for the book.
+    """The notation table as Markdown, for the book: the names, then the meanings.
+
+    Two narrow tables read better on a page than one wide one.
 
     >>> as_markdown().splitlines()[0]
-    '| slides | OpenCV | camlib | unit | meaning |'
+    '| slides | camlib | OpenCV |'
     """
-    lines = ["| slides | OpenCV | camlib | unit | meaning |", "|---|---|---|---|---|"]
+    names = ["| slides | camlib | OpenCV |", "|---|---|---|"]
+    meanings = ["| slides | unit | meaning |", "|---|---|---|"]
     for s in NOTATION.values():
         slides = f"${s.slides}$" if s.slides else ""
         opencv = f"`{s.opencv}`" if s.opencv else ""
-        lines.append(f"| {slides} | {opencv} | `{s.camlib}` | {s.unit} | {s.meaning} |")
-    return "\n".join(lines)
+        names.append(f"| {slides} | `{s.camlib}` | {opencv} |")
+        meanings.append(f"| {slides} | {s.unit} | {s.meaning} |")
+    return "\n".join(names + [""] + meanings)
