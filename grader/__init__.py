@@ -14,7 +14,7 @@ notebooks (:mod:`grader.generate`). camlib never imports this package.
 
 >>> from grader import EXERCISES
 >>> [e.filename for e in EXERCISES.values()]
-['01_perspective_projection.ipynb', '02_sensor_and_image.ipynb', '06_distortion.ipynb']
+['01_perspective_projection.ipynb', '02_sensor_and_image.ipynb', '03_terrain_and_pose.ipynb', '04_collinearity.ipynb', '05_calibration.ipynb', '06_distortion.ipynb']
 
 Note that ``grader.check`` is the function; the module that defines it and the
 questions is reached as ``from grader.check import QUESTIONS, evaluate``.

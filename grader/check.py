@@ -14,7 +14,9 @@ it is tried on. The inputs come in two sets, drawn from seeded generators:
 
 A case passes when the student's function returns an array of the reference's
 shape whose values agree with it (NaN where the reference has NaN), or raises
-a ``ValueError`` when the reference does. A question scores its points times
+a ``ValueError`` when the reference does (a question whose answer is not
+unique gives its own ``judge``: the homography of exercise 05, fitted to
+noisy points, passes on its reprojection error). A question scores its points times
 the fraction of its cases that pass. When a wrong answer matches a classic
 mistake (the focal length forgotten, P1 and P2 swapped, OpenCV's pixel
 convention instead of the slides'...), the feedback names the mistake.
@@ -114,6 +116,15 @@ class Question:
     hidden: Callable[[np.random.Generator], list[Case]]
     mistakes: tuple[Mistake, ...] = ()
     nan_hint: str = ""
+    #: Optional verdict on an answer of the right shape, for questions whose
+    #: answer is not unique (a homography fitted to noisy points):
+    #: ``judge(case, expected, got) -> (passed, message, hint)``. None compares
+    #: the values with the reference, as every question of exercises 01 to 04
+    #: and 06 does.
+    judge: Callable[[Case, np.ndarray, np.ndarray], tuple[bool, str, str]] | None = None
+    #: Optional test that an answer reproduces a classic mistake's wrong answer,
+    #: ``resembles(case, got, wrong) -> bool``; None compares the values.
+    resembles: Callable[[Case, np.ndarray, Any], bool] | None = None
 
     @property
     def exercise(self) -> str:
@@ -301,9 +312,10 @@ def _diagnose(question: Question, case: Case, got: np.ndarray) -> str:
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 warnings.simplefilter("ignore")
                 wrong = mistake.wrong(*case.args, **case.kwargs)
+                same = question.resembles(case, got, wrong) if question.resembles else _matches(got, wrong)
         except Exception:
             continue
-        if _matches(got, wrong):
+        if same:
             return mistake.hint
     return ""
 
@@ -341,6 +353,9 @@ def compare(question: Question, case: Case, outcome: Outcome) -> tuple[bool, str
     hint = _diagnose(question, case, got)
     if got.shape != expected.shape:
         return False, f"expected an array of shape {expected.shape}, got shape {got.shape}", hint
+    if question.judge is not None:
+        passed, message, judge_hint = question.judge(case, expected, got)
+        return (True, "", "") if passed else (False, message, hint or judge_hint)
     close = _close(got, expected)
     if np.all(close):
         return True, "", ""
@@ -785,9 +800,562 @@ _DISTORT = Question(
 )
 
 
+# --- 03.pose_matrix -----------------------------------------------------------------
+
+
+def _ref_pose_matrix(R, t, scale):
+    return _camlib().pose_matrix(R, t, scale)
+
+
+def _random_rotation(rng, spread=1.0):
+    """A rotation matrix by Rodrigues' formula, from a random axis-angle vector (numpy only)."""
+    w = rng.normal(scale=spread, size=3)
+    theta = float(np.linalg.norm(w))
+    k = w / theta
+    Kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(theta) * Kx + (1.0 - math.cos(theta)) * (Kx @ Kx)
+
+
+def _random_scale(rng):
+    return rng.uniform(0.5, 3.0, size=3)
+
+
+def _pose_visible(rng):
+    return [
+        Case("no rotation, a uniform scale 2, the world origin 5 m ahead",
+             (np.eye(3), np.array([0.0, 0.0, 5.0]), np.array([2.0, 2.0, 2.0]))),
+        Case("a random rotation, no scale (a rigid pose)",
+             (_random_rotation(rng), rng.normal(size=3), np.ones(3))),
+        Case("a random rotation and a different scale on each axis",
+             (_random_rotation(rng), rng.normal(size=3), _random_scale(rng))),
+        Case("bad input: a scale of 0", (np.eye(3), np.zeros(3), np.array([1.0, 0.0, 1.0])), raises=True),
+    ]
+
+
+def _pose_hidden(rng):
+    return [
+        Case("a random pose with a scale", (_random_rotation(rng), rng.normal(size=3) * 3, _random_scale(rng))),
+        Case("another random pose with a scale", (_random_rotation(rng), rng.normal(size=3), _random_scale(rng))),
+        Case("t as a column, shape (3, 1), as OpenCV's tvec",
+             (_random_rotation(rng), rng.normal(size=(3, 1)), _random_scale(rng))),
+        Case("bad input: R is not a rotation (2 R)", (2.0 * _random_rotation(rng), np.zeros(3), np.ones(3)),
+             raises=True),
+        Case("bad input: R of shape (3, 4)", (np.hstack([np.eye(3), np.zeros((3, 1))]), np.zeros(3), np.ones(3)),
+             raises=True),
+        Case("bad input: t with two numbers", (np.eye(3), np.array([1.0, 2.0]), np.ones(3)), raises=True),
+        Case("bad input: a negative scale", (np.eye(3), np.zeros(3), np.array([1.0, -2.0, 1.0])), raises=True),
+        Case("bad input: a scale with two numbers", (np.eye(3), np.zeros(3), np.array([1.0, 2.0])), raises=True),
+    ]
+
+
+def _pose_parts(R, t, scale):
+    return (np.asarray(R, dtype=float), np.asarray(t, dtype=float).reshape(3),
+            np.asarray(scale, dtype=float).reshape(3))
+
+
+def _pose_of(block, t):
+    M = np.eye(4)
+    M[:3, :3] = block
+    M[:3, 3] = t
+    return M
+
+
+def _pose_r_s(R, t, scale):
+    R, t, s = _pose_parts(R, t, scale)
+    return _pose_of(R @ np.diag(s), t)
+
+
+def _pose_scaled_t(R, t, scale):
+    R, t, s = _pose_parts(R, t, scale)
+    return _pose_of(np.diag(s) @ R, s * t)
+
+
+def _pose_no_scale(R, t, scale):
+    R, t, s = _pose_parts(R, t, scale)
+    return _pose_of(R, t)
+
+
+def _pose_transposed(R, t, scale):
+    return _ref_pose_matrix(R, t, scale).T
+
+
+def _pose_r_transposed(R, t, scale):
+    R, t, s = _pose_parts(R, t, scale)
+    return _pose_of(np.diag(s) @ R.T, t)
+
+
+_POSE_MATRIX = Question(
+    name="03.pose_matrix",
+    function="pose_matrix",
+    points=2,
+    params=("R", "t", "scale"),
+    reference=_ref_pose_matrix,
+    visible=_pose_visible,
+    hidden=_pose_hidden,
+    mistakes=(
+        Mistake("your 3x3 block is R diag(s): that scales the columns of R (the world's axes) and means R first "
+                "scaled, T R S. In T S R the scale acts after the rotation, on the camera's axes: the block is "
+                "diag(s) R, row i of R times s_i (E9)", _pose_r_s),
+        Mistake("the translation is not scaled: T S R applies T last, so the last column is (t_x, t_y, t_z), "
+                "not (s_x t_x, s_y t_y, s_z t_z) (that would be S T R) (E9)", _pose_scaled_t),
+        Mistake("apply the scale: the 3x3 block is diag(s) R, row i of R times s_i (E9)", _pose_no_scale),
+        Mistake("your matrix is transposed: t goes in the last column and the last row is [0, 0, 0, 1]",
+                _pose_transposed),
+        Mistake("use R, not R^T: R takes world coordinates to camera coordinates, block diag(s) R (E9)",
+                _pose_r_transposed),
+    ),
+)
+
+
+# --- 03.world2cam ------------------------------------------------------------------------
+
+
+def _ref_world2cam(points_world, R, t):
+    return _camlib().world2cam(points_world, R, t)
+
+
+def _points_world(rng, shape, spread=2.0):
+    return rng.uniform(-spread, spread, size=tuple(shape) + (3,))
+
+
+def _w2c_visible(rng):
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 degrees about z
+    return [
+        Case("one point, R a quarter turn about z, t = (0, 0, 5)",
+             (np.array([[1.0, 0.0, 0.0]]), quarter, np.array([0.0, 0.0, 5.0]))),
+        Case("five random points, a random pose",
+             (_points_world(rng, (5,)), _random_rotation(rng), rng.normal(size=3))),
+        Case("a batch of 2 x 4 points, shape (2, 4, 3)",
+             (_points_world(rng, (2, 4)), _random_rotation(rng), rng.normal(size=3))),
+        Case("bad input: one point written as a vector, shape (3,)",
+             (np.array([1.0, 2.0, 3.0]), np.eye(3), np.zeros(3)), raises=True),
+    ]
+
+
+def _w2c_hidden(rng):
+    return [
+        Case("the world origin goes to t", (np.zeros((1, 3)), _random_rotation(rng), rng.normal(size=3))),
+        Case("random points, shape (3, 2, 6, 3)",
+             (_points_world(rng, (3, 2, 6)), _random_rotation(rng), rng.normal(size=3) * 4)),
+        Case("seven points, t as a column (3, 1)", (_points_world(rng, (7,)), _random_rotation(rng),
+                                                     rng.normal(size=(3, 1)))),
+        Case("far points (kilometres)", (_points_world(rng, (4,), 2000.0), _random_rotation(rng), rng.normal(size=3))),
+        Case("bad input: points as columns, shape (3, 5)", (_points_world(rng, (5,)).T, np.eye(3), np.zeros(3)),
+             raises=True),
+        Case("bad input: 2D points, shape (4, 2)", (rng.uniform(size=(4, 2)), np.eye(3), np.zeros(3)), raises=True),
+        Case("bad input: R is not a rotation", (_points_world(rng, (3,)), rng.normal(size=(3, 3)), np.zeros(3)),
+             raises=True),
+        Case("bad input: t with four numbers", (_points_world(rng, (3,)), np.eye(3), np.zeros(4)), raises=True),
+    ]
+
+
+def _w2c_parts(points_world, R, t):
+    return (np.asarray(points_world, dtype=float), np.asarray(R, dtype=float),
+            np.asarray(t, dtype=float).reshape(3))
+
+
+def _w2c_no_transpose(points_world, R, t):
+    p, R, t = _w2c_parts(points_world, R, t)
+    return p @ R + t
+
+
+def _w2c_no_t(points_world, R, t):
+    p, R, t = _w2c_parts(points_world, R, t)
+    return p @ R.T
+
+
+def _w2c_columns(points_world, R, t):
+    p, R, t = _w2c_parts(points_world, R, t)
+    if p.ndim != 2:
+        raise ValueError("only for (N, 3)")
+    return R @ p.T + t[:, None]
+
+
+def _w2c_inverse(points_world, R, t):
+    p, R, t = _w2c_parts(points_world, R, t)
+    return (p - t) @ R
+
+
+def _w2c_minus_t(points_world, R, t):
+    p, R, t = _w2c_parts(points_world, R, t)
+    return p @ R.T - t
+
+
+_WORLD2CAM = Question(
+    name="03.world2cam",
+    function="world2cam",
+    points=2,
+    params=("points_world", "R", "t"),
+    reference=_ref_world2cam,
+    visible=_w2c_visible,
+    hidden=_w2c_hidden,
+    mistakes=(
+        Mistake("points are rows: X_cam = R X_world + t becomes x_cam = x_world R^T + t on rows, "
+                "p @ R.T + t; you computed p @ R + t", _w2c_no_transpose),
+        Mistake("add the translation: X_cam = R X_world + t (E9 with s = 1)", _w2c_no_t),
+        Mistake("return the points as rows, shape (..., N, 3), like the input: you returned columns "
+                "(R @ p.T + t), shape (3, N); p @ R.T + t gives rows", _w2c_columns),
+        Mistake("that is the inverse, camera to world, R^T (X - t): world to camera is X_cam = R X_world + t",
+                _w2c_inverse),
+        Mistake("X_cam = R X_world + t: add t, do not subtract it", _w2c_minus_t),
+    ),
+)
+
+
+# --- 04.collinearity ---------------------------------------------------------------------
+
+
+def _ref_collinearity(points_world, f_x, f_y, c_x, c_y, R, t):
+    return _camlib().collinearity(points_world, f_x, f_y, c_x, c_y, R, t)
+
+
+def _random_view(rng):
+    """Intrinsics (pixels) and a rigid pose that sees the points of _points_world(spread=1) in front."""
+    f_x = float(rng.uniform(400, 2000))
+    f_y = f_x * float(rng.uniform(0.95, 1.05))
+    c_x, c_y = float(rng.uniform(250, 700)), float(rng.uniform(200, 500))
+    R = _random_rotation(rng)
+    t = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(4.0, 8.0)])
+    return f_x, f_y, c_x, c_y, R, t
+
+
+def _coll_visible(rng):
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    return [
+        Case("one point, no rotation, the camera 2 m from the world origin",
+             (np.array([[0.1, -0.05, 0.0]]), 800.0, 800.0, 320.0, 240.0, np.eye(3), np.array([0.0, 0.0, 2.0]))),
+        Case("three points, a quarter turn about z, f_x != f_y",
+             (np.array([[0.2, 0.1, 0.5], [-0.3, 0.4, 1.0], [0.0, 0.0, 0.0]]), 820.0, 790.0, 331.5, 245.25,
+              quarter, np.array([0.1, -0.2, 3.0]))),
+        Case("six random points, a random camera", (_points_world(rng, (6,), 1.0), *_random_view(rng))),
+        Case("a batch of 2 x 3 points, shape (2, 3, 3)", (_points_world(rng, (2, 3), 1.0), *_random_view(rng))),
+        Case("bad input: f_x = 0", (np.array([[0.1, 0.2, 0.3]]), 0.0, 800.0, 320.0, 240.0, np.eye(3),
+                                    np.array([0.0, 0.0, 2.0])), raises=True),
+    ]
+
+
+def _coll_hidden(rng):
+    behind = np.array([[0.1, 0.2, 0.0], [0.0, 0.0, -5.0], [0.3, -0.1, 1.0]])
+    return [
+        Case("random points, shape (2, 2, 5, 3)", (_points_world(rng, (2, 2, 5), 1.0), *_random_view(rng))),
+        Case("ten random points, another random camera", (_points_world(rng, (10,), 1.0), *_random_view(rng))),
+        Case("t as a column, shape (3, 1)", (_points_world(rng, (4,), 1.0), *_random_view(rng)[:5],
+                                             np.array([[0.2], [-0.1], [5.0]]))),
+        Case("a point behind the camera (depth r_31 x + r_32 y + r_33 z + t_z < 0) gives a row of NaN",
+             (behind, 700.0, 700.0, 320.0, 240.0, np.eye(3), np.array([0.0, 0.0, 2.0]))),
+        Case("bad input: f_y < 0", (np.array([[0.1, 0.2, 0.3]]), 800.0, -800.0, 320.0, 240.0, np.eye(3),
+                                    np.array([0.0, 0.0, 2.0])), raises=True),
+        Case("bad input: 2D points, shape (3, 2)", (rng.uniform(size=(3, 2)), 800.0, 800.0, 320.0, 240.0, np.eye(3),
+                                                   np.array([0.0, 0.0, 2.0])), raises=True),
+        Case("bad input: R is not a rotation", (np.array([[0.1, 0.2, 0.3]]), 800.0, 800.0, 320.0, 240.0,
+                                                np.diag([1.0, 2.0, 1.0]), np.array([0.0, 0.0, 2.0])), raises=True),
+        Case("bad input: t with two numbers", (np.array([[0.1, 0.2, 0.3]]), 800.0, 800.0, 320.0, 240.0, np.eye(3),
+                                               np.array([0.0, 2.0])), raises=True),
+    ]
+
+
+def _e12(points_world, f_x, f_y, c_x, c_y, R, t, *, rows=(0, 1, 2), transpose=False, principal=(True, True),
+         swap_f=False, swap_c=False, t_in_den=True):
+    """E12 with one classic mistake switched on (for the hints); NaN where the denominator is <= 0."""
+    p = np.asarray(points_world, dtype=float)
+    R = np.asarray(R, dtype=float)
+    R = R.T if transpose else R
+    t = np.asarray(t, dtype=float).reshape(3)
+    if swap_f:
+        f_x, f_y = f_y, f_x
+    if swap_c:
+        c_x, c_y = c_y, c_x
+    c_x, c_y = (c if keep else 0.0 for c, keep in zip((c_x, c_y), principal))
+    lin = p @ R.T + t
+    i_u, i_v, i_d = rows
+    den = lin[..., i_d] if t_in_den else lin[..., i_d] - t[i_d]
+    out = np.stack([f_x * lin[..., i_u] / den + c_x, f_y * lin[..., i_v] / den + c_y], axis=-1)
+    out[den <= 0] = np.nan
+    return out
+
+
+_COLL_PP = "add the principal point: u = f_x (...) / (...) + c_x, v = f_y (...) / (...) + c_y (E12)"
+_COLL_HINT = "E12: u = f_x (r_11 x + r_12 y + r_13 z + t_x) / (r_31 x + r_32 y + r_33 z + t_z) + c_x"
+
+_COLLINEARITY = Question(
+    name="04.collinearity",
+    function="collinearity",
+    points=3,
+    params=("points_world", "f_x", "f_y", "c_x", "c_y", "R", "t"),
+    reference=_ref_collinearity,
+    visible=_coll_visible,
+    hidden=_coll_hidden,
+    mistakes=(
+        Mistake("rows 2 and 3 of R are swapped in v: its numerator is r_21 x + r_22 y + r_23 z + t_y and its "
+                "denominator, the same as u's, the depth r_31 x + r_32 y + r_33 z + t_z (E12)",
+                lambda *a: _e12(*a, rows=(0, 2, 1))),
+        Mistake("divide by the third row, the depth r_31 x + r_32 y + r_33 z + t_z, in both u and v; " + _COLL_HINT,
+                lambda *a: _e12(*a, rows=(0, 1, 0))),
+        Mistake("you divided by the second row: the denominator is the depth r_31 x + r_32 y + r_33 z + t_z (E12)",
+                lambda *a: _e12(*a, rows=(0, 1, 1))),
+        Mistake(_COLL_PP, lambda *a: _e12(*a, principal=(False, False))),
+        Mistake(_COLL_PP + ": you forgot c_x", lambda *a: _e12(*a, principal=(False, True))),
+        Mistake(_COLL_PP + ": you forgot c_y", lambda *a: _e12(*a, principal=(True, False))),
+        Mistake("c_x goes with u and c_y with v: yours are swapped (E12)", lambda *a: _e12(*a, swap_c=True)),
+        Mistake("f_x scales u and f_y scales v: yours are swapped (E12)", lambda *a: _e12(*a, swap_f=True)),
+        Mistake("r_ij is row i, column j of R: you used its columns (R^T); " + _COLL_HINT,
+                lambda *a: _e12(*a, transpose=True)),
+        Mistake("the denominator includes t_z: r_31 x + r_32 y + r_33 z + t_z (E12)",
+                lambda *a: _e12(*a, t_in_den=False)),
+    ),
+    nan_hint="a point whose depth r_31 x + r_32 y + r_33 z + t_z is <= 0 (on or behind the camera) has no "
+             "pixel: give its whole row as NaN",
+)
+
+
+# --- 05.homography_dlt --------------------------------------------------------------------
+
+#: On exact points, H and camlib's, both taken to Hartley's normalised coordinates and scaled to unit norm,
+#: may differ by this much (Frobenius norm): an unnormalised DLT, an eigenvector of A^T A or OpenCV's refined
+#: fit all stay below 1e-6 on the cases; a wrong homography is off by 0.1 or more.
+HOMOGRAPHY_TOL = 1e-5
+#: On noisy points, the RMS reprojection error may exceed camlib's by this fraction.
+HOMOGRAPHY_ERROR_RTOL = 0.01
+
+
+def _ref_homography_dlt(points_src, points_dst):
+    from camlib.calibration.homography import homography_dlt
+
+    return homography_dlt(points_src, points_dst)
+
+
+def _apply_h(H, points):
+    """(N, 2) points through a 3x3 homography (numpy only)."""
+    p = np.asarray(points, dtype=float)
+    h = p @ H[:, :2].T + H[:, 2]
+    with np.errstate(all="ignore"):
+        return h[..., :2] / h[..., 2:]
+
+
+def _rms_error(H, src, dst) -> float:
+    with np.errstate(all="ignore"):
+        d = _apply_h(H, src) - dst
+        value = float(np.sqrt(np.mean(np.sum(d * d, axis=-1))))
+    return value if math.isfinite(value) else math.inf
+
+
+def _board_view(rng, n, *, noise=0.0, minimal=False):
+    """``n`` points of a board (metres) and their pixels through a random camera, plus Gaussian noise (px)."""
+    f = float(rng.uniform(600, 1600))
+    K = np.array([[f, 0.0, rng.uniform(280, 680)], [0.0, f * rng.uniform(0.97, 1.03), rng.uniform(200, 480)],
+                  [0.0, 0.0, 1.0]])
+    R = _random_rotation(rng, spread=0.4)
+    t = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(0.5, 1.2)])
+    H = K @ np.column_stack([R[:, 0], R[:, 1], t])
+    src = rng.uniform(-0.15, 0.15, size=(n, 2))
+    if minimal:  # four points, no three on a line: the corners of a jittered square
+        src = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]) + rng.uniform(-0.02, 0.02, size=(4, 2))
+    dst = _apply_h(H, src) + rng.normal(scale=noise, size=(len(src), 2)) if noise else _apply_h(H, src)
+    return src, dst
+
+
+def _image_pair(rng, n, *, noise=0.0):
+    """``n`` pixels of one image and where a random homography (near the identity) takes them."""
+    H = np.eye(3) + np.array([
+        [rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-80, 80)],
+        [rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-80, 80)],
+        [rng.uniform(-3e-4, 3e-4), rng.uniform(-3e-4, 3e-4), 0.0],
+    ])
+    src = np.column_stack([rng.uniform(0, 640, n), rng.uniform(0, 480, n)])
+    dst = _apply_h(H, src)
+    if noise:
+        dst = dst + rng.normal(scale=noise, size=dst.shape)
+    return src, dst
+
+
+def _hdlt_visible(rng):
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    return [
+        Case("four points: the unit square onto a 2 x 3 rectangle at (10, 20)",
+             (square, np.array([[10.0, 20.0], [12.0, 20.0], [12.0, 23.0], [10.0, 23.0]]))),
+        Case("eight points of a board seen by a camera (no noise)", _board_view(rng, 8)),
+        Case("twenty pixels through a random homography (no noise)", _image_pair(rng, 20)),
+        Case("bad input: three correspondences", (square[:3], square[:3] * 2.0), raises=True),
+    ]
+
+
+def _hdlt_hidden(rng):
+    return [
+        Case("four points, a board in perspective (no noise)", _board_view(rng, 4, minimal=True)),
+        Case("fifty points of a board (no noise)", _board_view(rng, 50)),
+        Case("thirty pixels through a random homography (no noise)", _image_pair(rng, 30)),
+        Case("noisy pixels (0.5 px) of a board: the reprojection error is compared with camlib's",
+             _board_view(rng, 25, noise=0.5)),
+        Case("noisy pixels (1 px), an image-to-image homography: the reprojection error is compared",
+             _image_pair(rng, 40, noise=1.0)),
+        Case("bad input: 5 source points and 6 image points",
+             (rng.uniform(size=(5, 2)), rng.uniform(size=(6, 2))), raises=True),
+        Case("bad input: 3D points, shape (6, 3)", (rng.uniform(size=(6, 3)), rng.uniform(size=(6, 3))), raises=True),
+        Case("bad input: points as columns, shape (2, 6)", (rng.uniform(size=(2, 6)), rng.uniform(size=(2, 6))),
+             raises=True),
+    ]
+
+
+def _hartley(points) -> np.ndarray:
+    """Hartley's normalising similarity of (N, 2) points: centroid to 0, mean distance sqrt(2)."""
+    p = np.asarray(points, dtype=float)
+    c = p.mean(axis=0)
+    s = math.sqrt(2.0) / float(np.mean(np.linalg.norm(p - c, axis=1)))
+    return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
+
+
+def _conditioned_distance(case: Case, a: np.ndarray, b: np.ndarray) -> float:
+    """How far apart two homographies are, seen in the normalised coordinates of the case's points.
+
+    Both become ``T_dst H T_src^-1`` scaled to unit Frobenius norm (same sign);
+    there the entries are of order 1 whatever the units of the points.
+    """
+    src, dst = (np.asarray(x, dtype=float) for x in case.args)
+    T_src, T_dst = _hartley(src), _hartley(dst)
+    a_n = T_dst @ a @ np.linalg.inv(T_src)
+    b_n = T_dst @ b @ np.linalg.inv(T_src)
+    a_n, b_n = a_n / np.linalg.norm(a_n), b_n / np.linalg.norm(b_n)
+    if float(np.sum(a_n * b_n)) < 0:
+        a_n = -a_n
+    return float(np.linalg.norm(a_n - b_n))
+
+
+def _normalised(H: np.ndarray) -> np.ndarray | None:
+    if H.shape != (3, 3) or not np.all(np.isfinite(H)) or H[2, 2] == 0:
+        return None
+    return H / H[2, 2]
+
+
+def _same_homography(case: Case, a: np.ndarray, b: np.ndarray) -> bool:
+    """Two 3x3 matrices that map the case's source points to the same places (up to scale)."""
+    a, b = _normalised(np.asarray(a, dtype=float)), _normalised(np.asarray(b, dtype=float))
+    if a is None or b is None:
+        return False
+    src, dst = (np.asarray(x, dtype=float) for x in case.args)
+    pa, pb = _apply_h(a, src), _apply_h(b, src)
+    if not (np.all(np.isfinite(pa)) and np.all(np.isfinite(pb))):
+        return False
+    scale = 1.0 + float(np.max(np.abs(dst)))
+    return float(np.max(np.abs(pa - pb))) <= 1e-6 * scale
+
+
+def _resembles_homography(case: Case, got: np.ndarray, wrong) -> bool:
+    try:
+        return _same_homography(case, got, np.asarray(wrong, dtype=float))
+    except (TypeError, ValueError):
+        return False
+
+
+def _judge_homography(case: Case, expected: np.ndarray, got: np.ndarray) -> tuple[bool, str, str]:
+    """A homography passes when H[2, 2] = 1 and it fits the points as well as camlib's.
+
+    Noise-free points (camlib's fit is exact): the matrix must equal camlib's,
+    within HOMOGRAPHY_TOL in normalised coordinates (:func:`_conditioned_distance`),
+    and reproject the points exactly (to 1e-5 of their size).
+    Noisy points: any H whose RMS reprojection error is within
+    HOMOGRAPHY_ERROR_RTOL of camlib's (or smaller) passes.
+    """
+    src, dst = (np.asarray(x, dtype=float) for x in case.args)
+    if not np.all(np.isfinite(got)):
+        return False, "your H holds NaN or infinite values", ""
+    scale = 1.0 + float(np.max(np.abs(dst)))
+    err_ref, err_got = _rms_error(expected, src, dst), _rms_error(got, src, dst)
+    if not math.isclose(float(got[2, 2]), 1.0, rel_tol=0.0, abs_tol=1e-9):
+        hint = ""
+        rescaled = _normalised(got)
+        if rescaled is not None and _judge_homography(case, expected, rescaled)[0]:
+            hint = ("divide by H[2, 2]: the SVD gives h up to scale (with norm 1), the question asks for the "
+                    "H with H[2, 2] = 1, H / H[2, 2]")
+        return False, f"expected H[2, 2] = 1, got H[2, 2] = {_fmt_value(float(got[2, 2]))}", hint
+    lines = [f"RMS reprojection error of your H: {err_got:.4g} px; of camlib's: {err_ref:.4g} px"]
+    if err_ref <= 1e-8 * scale:  # noise-free: the homography is unique
+        distance = _conditioned_distance(case, got, expected)
+        if distance <= HOMOGRAPHY_TOL and err_got <= 1e-5 * scale:
+            return True, "", ""
+        rel = np.abs(got - expected) / np.maximum(np.abs(expected), 1e-300)
+        worst = np.unravel_index(int(np.argmax(rel)), (3, 3))
+        lines.insert(0, f"the points fit a homography exactly, and yours differs from it by {distance:.3g} (allowed "
+                        f"{HOMOGRAPHY_TOL:g}, in normalised coordinates); the worst entry, relatively, "
+                        f"H[{worst[0]}, {worst[1]}]: expected {_fmt_value(float(expected[worst]))}, "
+                        f"got {_fmt_value(float(got[worst]))}")
+        lines.append(f"expected {_show(expected)}")
+        lines.append(f"got      {_show(got)}")
+        return False, "\n".join(lines), ("on exact points the DLT finds the exact homography: check the two rows "
+                                         "of A per point, [x~, 0, -u x~] and [0, x~, -v x~], and H = "
+                                         "T_dst^-1 H_n T_src")
+    allowed = err_ref * (1.0 + HOMOGRAPHY_ERROR_RTOL) + 1e-9 * scale
+    if err_got <= allowed:
+        return True, "", ""
+    lines[0] += f"; allowed up to {allowed:.4g} px (noisy points: any H that fits them as well passes)"
+    return False, "\n".join(lines), ("normalise the points first (Hartley: centroid at 0, mean distance sqrt(2)) "
+                                     "and undo it after, H = T_dst^-1 H_n T_src")
+
+
+def _dlt_variant(points_src, points_dst, *, normalise=True, undo=True, pick="last"):
+    """A DLT written here (numpy only) with one classic mistake switched on, for the hints."""
+    src, dst = np.asarray(points_src, dtype=float), np.asarray(points_dst, dtype=float)
+    if src.ndim != 2 or src.shape != dst.shape or src.shape[-1] != 2 or len(src) < 4:
+        raise ValueError("not a valid case for this mistake")
+
+    Ts, Td = (_hartley(src), _hartley(dst)) if normalise else (np.eye(3), np.eye(3))
+    s, d = src @ Ts[:2, :2].T + Ts[:2, 2], dst @ Td[:2, :2].T + Td[:2, 2]
+    X = np.column_stack([s, np.ones(len(s))])
+    A = np.zeros((2 * len(s), 9))
+    A[0::2, 0:3], A[0::2, 6:] = X, -d[:, :1] * X
+    A[1::2, 3:6], A[1::2, 6:] = X, -d[:, 1:] * X
+    _, _, Vt = np.linalg.svd(A)
+    h = {"last": Vt[-1], "first": Vt[0], "column": Vt[:, -1]}[pick]
+    H = h.reshape(3, 3)
+    if undo:
+        H = np.linalg.inv(Td) @ H @ Ts
+    return H / H[2, 2]
+
+
+def _hdlt_swapped(points_src, points_dst):
+    return _ref_homography_dlt(points_dst, points_src)
+
+
+def _hdlt_transposed(points_src, points_dst):
+    H = _ref_homography_dlt(points_src, points_dst).T
+    return H / H[2, 2]
+
+
+def _hdlt_signs(points_src, points_dst):
+    return _ref_homography_dlt(points_src, -np.asarray(points_dst, dtype=float))
+
+
+_HOMOGRAPHY_DLT = Question(
+    name="05.homography_dlt",
+    function="homography_dlt",
+    points=3,
+    params=("points_src", "points_dst"),
+    reference=_ref_homography_dlt,
+    visible=_hdlt_visible,
+    hidden=_hdlt_hidden,
+    mistakes=(
+        Mistake("your H maps points_dst to points_src: the rows of A use (u, v) from points_dst and x~ = (x, y, 1) "
+                "from points_src, [x~, 0, -u x~] and [0, x~, -v x~], so that H [x y 1]^T ~ [u v 1]^T",
+                _hdlt_swapped),
+        Mistake("h holds H row by row: H = h.reshape(3, 3), not its transpose", _hdlt_transposed),
+        Mistake("mind the signs of the rows of A: [x~, 0, -u x~] and [0, x~, -v x~] (your H maps the points to "
+                "(-u, -v))", _hdlt_signs),
+        Mistake("np.linalg.svd returns V^T: the null vector is its last row, Vt[-1], not its last column "
+                "Vt[:, -1]", lambda s, d: _dlt_variant(s, d, pick="column")),
+        Mistake("h is the right singular vector of the smallest singular value: numpy sorts them in decreasing "
+                "order, so take Vt[-1], not Vt[0]", lambda s, d: _dlt_variant(s, d, pick="first")),
+        Mistake("undo the normalisation: the DLT on normalised points gives H_n, and H = T_dst^-1 H_n T_src",
+                lambda s, d: _dlt_variant(s, d, undo=False)),
+    ),
+    judge=_judge_homography,
+    resembles=_resembles_homography,
+)
+
+
 #: Every question, by name.
 QUESTIONS: dict[str, Question] = {
-    q.name: q for q in (_CAM2PLANE, _PERSPECTIVE_MATRIX, _INTRINSICS, _NORM2IMAGE, _DISTORT)
+    q.name: q
+    for q in (_CAM2PLANE, _PERSPECTIVE_MATRIX, _INTRINSICS, _NORM2IMAGE, _POSE_MATRIX, _WORLD2CAM,
+              _COLLINEARITY, _HOMOGRAPHY_DLT, _DISTORT)
 }
 
 #: Every exercise notebook, by number, numbered like the book's chapters.
@@ -798,6 +1366,10 @@ EXERCISES: dict[str, Exercise] = {
                  ("01.cam2plane", "01.perspective_matrix")),
         Exercise("02", "02_sensor_and_image", "The sensor and the image",
                  ("02.intrinsics_from_physical", "02.norm2image")),
+        Exercise("03", "03_terrain_and_pose", "The terrain frame and the pose",
+                 ("03.pose_matrix", "03.world2cam")),
+        Exercise("04", "04_collinearity", "The collinearity equations", ("04.collinearity",)),
+        Exercise("05", "05_calibration", "Calibration: the homography of a plane", ("05.homography_dlt",)),
         Exercise("06", "06_distortion", "Lens distortion", ("06.distort_slides",)),
     )
 }
@@ -816,7 +1388,7 @@ def get_question(name: str) -> Question:
     >>> get_question("01.cam2norm")
     Traceback (most recent call last):
     ...
-    ValueError: question: received '01.cam2norm', expected one of '01.cam2plane', '01.perspective_matrix', '02.intrinsics_from_physical', '02.norm2image', '06.distort_slides'
+    ValueError: question: received '01.cam2norm', expected one of '01.cam2plane', '01.perspective_matrix', '02.intrinsics_from_physical', '02.norm2image', '03.pose_matrix', '03.world2cam', '04.collinearity', '05.homography_dlt', '06.distort_slides'
     """
     try:
         return QUESTIONS[name]

@@ -5,7 +5,7 @@ The submissions folder may hold either layout (or both):
 - one folder per student: ``SUBMISSIONS/<student>/01_perspective_projection.ipynb``;
 - flat files: ``SUBMISSIONS/<student>_01_perspective_projection.ipynb``.
 
-A notebook is matched to its exercise by its name (``01_...``, ``02_...``,
+A notebook is matched to its exercise by its number and name (``01_...`` to
 ``06_...``, the names of the notebooks in ``exercises/``; a suffix such as
 ``" (1)"`` added by a download is tolerated). Anything else is listed as
 ignored, in the student's feedback and in the summary.
@@ -197,7 +197,7 @@ def discover(root: Path) -> tuple[list[Submission], list[tuple[Path, str]], list
             for nb in notebooks:
                 number = _exercise_of(nb.name)
                 if number is None:
-                    ignored.append((nb, "not named after an exercise (01_..., 02_..., 06_...)"))
+                    ignored.append((nb, "not named after an exercise (" + ", ".join(f"{n}_..." for n in EXERCISES) + ")"))
                 else:
                     add(entry.name, number, nb)
         elif entry.suffix == ".ipynb":
