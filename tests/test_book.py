@@ -34,6 +34,10 @@ EXPECTED = {
     "02_sensor_and_image": {"S3", "S4", "S5", "S6", "E3", "E4", "E5", "E6", "E7", "E8"},
     "03_terrain_and_pose": {"S7", "E9", "E10", "E11"},
     "04_collinearity": {"E12", "S8"},
+    "05_calibration": {"S9", "E12", "S8"},
+    "06_distortion": {"S10", "S11", "E13", "E14", "E15"},
+    "07_image_projection": {"E16", "E20", "E1", "E2"},
+    "08_frame_projection": {"E17", "E18", "E19", "E21", "E22"},
 }
 
 SLIDES_LINE = re.compile(r"Slides derived here:(.*?)(?:\n\s*\n|$)", re.S)
@@ -103,7 +107,7 @@ def test_config_keeps_solutions_out_and_math_offline():
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
-def test_chapters_1_to_4_name_the_slides_they_derive(name):
+def test_chapters_name_the_slides_they_derive(name):
     assert slides_named(ROOT / "book" / f"{name}.ipynb") == EXPECTED[name]
 
 
@@ -197,7 +201,7 @@ def test_math_is_served_locally(site):
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_chapter_pages_show_their_slides_and_typeset_math(site, name):
     html = (site / "book" / f"{name}.html").read_text()
-    m = re.search(r"Slides derived here:([^<]*)<", html)
+    m = re.search(r"Slides derived here:(.*?)</p>", html, re.S)
     assert m, f"{name}.html does not show its 'Slides derived here' line"
-    assert set(SLIDE_ID.findall(m.group(1))) == EXPECTED[name]
+    assert set(SLIDE_ID.findall(re.sub(r"<[^>]+>", " ", m.group(1)))) == EXPECTED[name]
     assert html.count('class="math') > 3, f"{name}.html has no math for MathJax to typeset"
