@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -171,6 +172,9 @@ def main(argv=None) -> int:
     ap.add_argument("--no-figure", action="store_true")
     args = ap.parse_args(argv)
     print_environment()
+    # The accuracy study calibrates from as few as 2 views on purpose: the
+    # warning that such views do not determine every term is expected there.
+    warnings.simplefilter("ignore", camlib.CalibrationWarning)
     d_rms, ratio = speed(args.repeats)
     noises = [0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5]
     n_views_list = [2, 3, 4, 6, 8, 10, 12, 15]

@@ -96,6 +96,7 @@ _EXPORTS = {
     # calibration
     "calibrate": "calibration",
     "CalibrationResult": "calibration",
+    "CalibrationWarning": "calibration",
     "chessboard_points": "calibration.targets",
     "find_corners": "calibration.detect",
     "detect_boards": "calibration.detect",

@@ -10,9 +10,12 @@
     camlib undistort CALIB IMAGES... --out-dir DIR [--interpolation linear]
 
 ``calibrate`` finds the board's inner corners in every image (reporting, and
-skipping, the images where it cannot), calibrates with
-:func:`camlib.calibrate`, prints a summary (K, distortion, RMS, the per-view
-errors and the rejected images with the reason) and writes the result: JSON
+skipping, the images where it cannot, and those whose size is not the one of
+most boards), calibrates with :func:`camlib.calibrate`, prints a summary (K,
+distortion, RMS, the per-view errors, a ``Warning:`` line for each
+:class:`~camlib.calibration.calibrate.CalibrationWarning`, when the views do
+not determine the model well, and the rejected images with the reason) and
+writes the result: JSON
 for ``.json``, OpenCV FileStorage YAML (which ``cv2.FileStorage`` reads) for
 ``.yml``/``.yaml``. ``undistort`` applies a saved calibration to images.
 
@@ -28,6 +31,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from pathlib import Path
 
 __all__ = ["main", "build_parser"]
@@ -154,7 +158,9 @@ def _progress(show: bool):
 
 def _calibrate(args, parser) -> int:
     from camlib.calibration import calibrate
-    from camlib.calibration.detect import detect_boards
+    from camlib.calibration.calibrate import CalibrationWarning
+    from camlib.calibration.detect import REASON_NOT_FOUND, detect_boards
+    from camlib.calibration.zhang import min_views
 
     files = _expand(parser, args.images)
     det = detect_boards(files, args.pattern, args.square, progress=_progress(not args.no_progress),
@@ -162,25 +168,49 @@ def _calibrate(args, parser) -> int:
     cols, rows = args.pattern
     rejected_text = [f"  {name}: {reason}" for name, reason in det.rejected]
     if not det.image_points:
+        hint = ""
+        if any(reason.endswith(REASON_NOT_FOUND) for _, reason in det.rejected) and min(cols, rows) > 2:
+            hint = (f" — is the pattern the number of INNER corners (columns x rows)? "
+                    f"For a board of {cols} x {rows} squares it is {cols - 1}x{rows - 1}.")
         raise _Failure(
-            f"no usable images: the {cols}x{rows} board was found in none of the {len(files)} image(s)\n"
-            + "\n".join(rejected_text)
+            f"no usable images: the {cols}x{rows} board was found in none of the {len(files)} image(s)"
+            + hint + "\n" + "\n".join(rejected_text)
+        )
+    used = len(det.image_points)
+    need = min_views(args.skew, args.fix_principal_point, args.fix_aspect_ratio and not args.skew)
+    if used < need:
+        model = ", ".join(["skew estimated" if args.skew else "skew fixed at 0"]
+                          + ["principal point fixed"] * args.fix_principal_point
+                          + ["aspect ratio fixed"] * args.fix_aspect_ratio)
+        raise _Failure(
+            f"only {used} usable image{'s' if used != 1 else ''} of {len(files)}; calibration needs at least "
+            f"{need} views for this model ({model})" + (":\n" + "\n".join(rejected_text) if rejected_text else "")
         )
     names = [os.path.basename(n) for n in det.names]
-    try:
-        result = calibrate(det.object_points, det.image_points, det.image_size, skew=args.skew,
-                           dist_model=args.dist_model, fix_aspect_ratio=args.fix_aspect_ratio,
-                           fix_principal_point=args.fix_principal_point, view_names=names)
-    except ValueError as exc:
-        detail = "\n".join(rejected_text)
-        raise _Failure(
-            f"calibration failed with {len(det.image_points)} usable image(s): {exc}"
-            + (f"\nrejected images:\n{detail}" if detail else "")
-        ) from None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibrationWarning)
+        try:
+            result = calibrate(det.object_points, det.image_points, det.image_size, skew=args.skew,
+                               dist_model=args.dist_model, fix_aspect_ratio=args.fix_aspect_ratio,
+                               fix_principal_point=args.fix_principal_point, view_names=names)
+        except ValueError as exc:
+            detail = "\n".join(rejected_text)
+            raise _Failure(
+                f"calibration failed with {used} usable image(s): {exc}"
+                + (f"\nrejected images:\n{detail}" if detail else "")
+            ) from None
+    notes = [str(w.message) for w in caught if issubclass(w.category, CalibrationWarning)]
+    for w in caught:  # anything else goes on to the usual warning machinery
+        if not issubclass(w.category, CalibrationWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
     print(f"Board: {cols}x{rows} inner corners, squares of {args.square:g}; "
           f"{len(det.names)} of {len(files)} images used")
     print(result.summary())
+    if notes:
+        print()
+        for note in notes:
+            print(f"Warning: {note}")
     if det.rejected:
         print()
         print(f"Rejected images ({len(det.rejected)}):")

@@ -6,6 +6,8 @@ camera: a 9x6 chessboard with 30 mm squares seen from varied orientations.
 
 from __future__ import annotations
 
+import warnings
+
 import cv2
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from scipy.spatial.transform import Rotation
 
 import camlib
 from camlib.calibration import CalibrationResult, calibrate
+from camlib.calibration.calibrate import CalibrationWarning
 from camlib.calibration.targets import box_points, chessboard_points
 
 SIZE = (640, 480)
@@ -38,6 +41,24 @@ MODEL_DIST = {  # the truth restricted to each model
     "k1k2p1p2k3": list(DIST_TRUE),
 }
 CRIT = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 300, 1e-16)
+
+# The synthetic boards stay near the image centre (normalised radius <= 0.36), where k3
+# (true value -0.03) is not determined at 0.1-0.3 px of noise: calibrate rightly warns
+# (k3 = 0.4 +- 2 for 12 views; k2 = -0.06 +- 0.1 when k1k2 must absorb the other terms).
+# The tests that compare such models with OpenCV on purpose say so with this mark; the
+# warning itself is tested below.
+UNDETERMINED = pytest.mark.filterwarnings(
+    "ignore:k[1-3] = .* is not determined:camlib.calibration.calibrate.CalibrationWarning")
+
+
+def _no_calibration_warning(*args, **kwargs):
+    """calibrate(*args, **kwargs), asserting it emits no CalibrationWarning."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = calibrate(*args, **kwargs)
+    notes = [str(w.message) for w in caught if issubclass(w.category, CalibrationWarning)]
+    assert not notes, notes
+    return res
 
 
 def make_poses(n_views, rng, max_tilt=40.0, centre=BOARD.mean(axis=0)):
@@ -152,6 +173,7 @@ def test_planar_target_outside_z0_and_mixed_targets():
     np.testing.assert_allclose(mixed.K, K_TRUE, rtol=1e-8)
 
 
+@UNDETERMINED
 def test_accepts_opencv_shaped_float32_input():
     obj, img, _ = make_views(5, noise=0.2, seed=12)
     ref = calibrate([o.astype(np.float32).astype(np.float64) for o in obj],
@@ -181,6 +203,7 @@ def test_noisy_within_reported_deviations():
     assert 0.25 < res.rms < 0.30
 
 
+@UNDETERMINED
 def test_reported_deviations_match_the_spread_over_trials():
     """30 noisy trials of the same views: the empirical std against the reported one."""
     obj, img0, _ = make_views(12, noise=0.0, seed=21)
@@ -199,6 +222,7 @@ def test_reported_deviations_match_the_spread_over_trials():
 # ------------------------------------------------------------ against OpenCV
 
 
+@UNDETERMINED
 @pytest.mark.parametrize("dist_model", list(CV_FLAGS))
 def test_agrees_with_opencv_for_every_distortion_model(dist_model):
     obj, img, _ = make_views(10, noise=0.2, seed=31)
@@ -219,6 +243,7 @@ def test_agrees_with_opencv_for_every_distortion_model(dist_model):
     assert res.rms <= np.sqrt(sq / res.n_points) + 1e-12
 
 
+@UNDETERMINED
 @pytest.mark.parametrize("opts, flags", [
     (dict(fix_aspect_ratio=True), cv2.CALIB_FIX_ASPECT_RATIO),
     (dict(fix_principal_point=True), cv2.CALIB_FIX_PRINCIPAL_POINT),
@@ -240,6 +265,7 @@ def test_agrees_with_opencv_with_fixed_parameters(opts, flags):
         assert res.K[0, 0] == pytest.approx(res.K[1, 1], rel=1e-15)
 
 
+@UNDETERMINED
 def test_standard_deviations_agree_with_opencv():
     """calibrateCameraExtended's stdDeviationsIntrinsics / Extrinsics: sqrt(diag((J^T J)^-1) s^2),
     s^2 = residual sum of squares / (2 * points - free parameters)."""
@@ -254,6 +280,7 @@ def test_standard_deviations_agree_with_opencv():
     np.testing.assert_allclose(res.std_extrinsics, out[6].reshape(-1, 6), rtol=5e-5)
 
 
+@UNDETERMINED
 @pytest.mark.parametrize("method", ["lm", "trf"])
 def test_least_squares_methods_reach_the_same_optimum(method):
     """The Schur-complement LM against scipy's least_squares (dense MINPACK, sparse trf)."""
@@ -266,6 +293,7 @@ def test_least_squares_methods_reach_the_same_optimum(method):
         assert abs(a.K[i, j] - b.K[i, j]) < 1e-4 * a.std_intrinsics[name]
 
 
+@UNDETERMINED
 def test_progress_callback_and_quiet_default(capsys):
     obj, img, _ = make_views(4, noise=0.1, seed=71)
     seen = []
@@ -340,3 +368,68 @@ def test_too_few_points_for_a_3d_target():
     box = box_points((3, 3), 0.03)[[0, 4, 9, 13, 18]] - 0.05  # 5 points, not coplanar
     with pytest.raises(ValueError, match="received 5 points, expected at least 6"):
         calibrate([box], [np.random.default_rng(0).uniform(0, 400, (5, 2))], SIZE)
+
+
+# ------------------------------------------------ image size and determination
+
+
+def test_pixels_outside_the_image_size_are_an_error_naming_the_farthest():
+    obj, img, _ = make_views(5, seed=14)
+    pts = np.concatenate(img)
+    v, j = np.unravel_index(np.argmax(np.array(img)[..., 0]), np.array(img).shape[:2])
+    u_max = pts[:, 0].max()
+    assert u_max > 480 + 3 and np.all(pts[:, 1] < 480)  # the data fit (640, 480), not a width of 480
+    names = [f"v{i}.png" for i in range(5)]
+    with pytest.raises(ValueError, match=(
+            rf"^image_points\[{v}\] \(v{v}\.png\): received a pixel at \(u, v\) = \({u_max:.6g}, "
+            rf"{img[v][j, 1]:.6g}\), outside the image_size \(480, 640\) given, .*u in \[-0\.5, 479\.5\].*"
+            r"\(width, height\); every point fits \(640, 480\): was \(height, width\) given\?$")):
+        calibrate(obj, img, (480, 640), view_names=names)
+    # a margin of 3 px beyond [-0.5, width - 0.5]: the smallest accepted width, and one less
+    w_bad = int(np.floor(u_max + 0.5 - 3.0))
+    with pytest.raises(ValueError, match=r"outside the image_size .*: image_size is \(width, height\)$"):
+        calibrate(obj, img, (w_bad, 480))
+    res = calibrate(obj, img, (w_bad + 1, 480))
+    assert res.image_size == (w_bad + 1, 480)
+    shifted = [p - [0.0, p[:, 1].min() + 3.4] if i == 2 else p for i, p in enumerate(img)]  # v down to -3.4
+    calibrate(obj, shifted, SIZE)
+    with pytest.raises(ValueError, match=r"^image_points\[2\]: received a pixel at \(u, v\) = \(.*, -3\.6\)"):
+        calibrate(obj, [p - [0.0, 0.2] if i == 2 else p for i, p in enumerate(shifted)], SIZE)
+
+
+def test_two_views_warn_that_the_five_term_model_is_not_determined():
+    obj, img, _ = make_views(2, noise=0.2, seed=5)
+    with pytest.warns(CalibrationWarning, match=(
+            r"^2 views of a planar target are too few for the 5-term distortion model 'k1k2p1p2k3'"
+            r".*at least 4 views.*use dist_model=\"k1k2\" \(camlib calibrate --dist-model k1k2\) or add views$")):
+        calibrate(obj, img, SIZE)
+    assert issubclass(CalibrationWarning, UserWarning)
+    # with skew, Zhang needs 3 views and the terms beyond k1, k2 two more
+    obj5, img5, _ = make_views(4, noise=0.2, seed=15)
+    with pytest.warns(CalibrationWarning, match=r"^4 views .* at least 5 views"):
+        calibrate(obj5, img5, SIZE, skew=True, dist_model="k1k2p1p2")
+    # noise-free views of a k1 k2 lens: two views determine the k1k2 model, no warning
+    exact = make_views(2, seed=5, dist=MODEL_DIST["k1k2"])[:2]
+    _no_calibration_warning(*exact, SIZE, dist_model="k1k2")
+
+
+def test_an_undetermined_k3_warns_as_opencvs_deviations_say():
+    # 12 views near the image centre with 0.2 px noise: OpenCV's own standard
+    # deviation of k3 exceeds its estimate, so camlib warns and suggests k1k2p1p2
+    obj, img, _ = make_views(12, noise=0.2, seed=51)
+    img = [p.astype(np.float32).astype(np.float64) for p in img]
+    out = cv_calibrate(obj, img, 0)
+    k3_cv, std_cv = out[2].ravel()[4], out[5].ravel()[8]
+    assert std_cv > abs(k3_cv)
+    with pytest.warns(CalibrationWarning, match=(
+            r"^k3 = .* \+- .* is not determined by these 12 views \(standard deviation above the value, "
+            r"moving the outermost points by .* px\): use dist_model=\"k1k2p1p2\" .*or add views$")) as rec:
+        res = calibrate(obj, img, SIZE)
+    assert len([w for w in rec if issubclass(w.category, CalibrationWarning)]) == 1
+    assert f"k3 = {res.dist[4]:.2g} +- {std_cv:.2g}" in str(rec[0].message)
+    # the suggested model: p1 is well determined (so no warning on the pair)
+    res4 = _no_calibration_warning(obj, img, SIZE, dist_model="k1k2p1p2")
+    assert abs(res4.dist[2]) > 3 * res4.std_intrinsics["p1"]
+    # the same views noise-free: k3 is determined (to 1e-9), no warning
+    exact = make_views(12, seed=51)[:2]
+    _no_calibration_warning(*exact, SIZE)

@@ -91,7 +91,7 @@ def test_rejected_images_are_listed_with_the_reason(synthetic_dir, tmp_path, cap
     assert "6 of 9 images used" in out
     assert "Rejected images (3):" in out
     assert f"{blank}: board not found" in out
-    assert f"{small}: image size differs: got 320x240, expected 640x480" in out
+    assert f"{small}: image size 320x240 (1 image of the 9) differs from the 640x480 of 7 of the 9 images" in out
     assert f"{broken}: unreadable file" in out
 
 
@@ -133,6 +133,7 @@ def test_real_photos_calibrate_then_undistort(opencv_samples, tmp_path, capsys):
                  "--fix-aspect-ratio", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "13 of 13 images used" in text and "Rejected" not in text
+    assert "Warning" not in text  # the 13 photos determine the five-term model (k3 = 0.16 +- 0.16)
     result = CalibrationResult.load(out)
     # OpenCV alone on the same photos, with its sample's refinement (half-window
     # 11, stop at 0.1 px) where the command refines further (automatic window,
@@ -245,7 +246,64 @@ def test_too_few_views_for_the_model_is_a_clear_failure(synthetic_dir, tmp_path,
                    "--skew", "--out", str(tmp_path / "c.json")])
     err = capsys.readouterr().err
     assert status == 1
-    assert "camlib calibrate: error: calibration failed with 1 usable image(s):" in err
+    assert err == ("camlib calibrate: error: only 1 usable image of 1; calibration needs at least 3 views "
+                   "for this model (skew estimated)\n")
+    # the command's own words, with the reasons of the rejected images, not the Python API's
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((480, 640), 128, np.uint8))
+    status = main(["calibrate", str(folder / "view00.png"), str(blank), "--pattern", "9x6", "--square", "0.025",
+                   "--out", str(tmp_path / "c.json")])
+    err = capsys.readouterr().err
+    assert status == 1
+    assert err == ("camlib calibrate: error: only 1 usable image of 2; calibration needs at least 2 views "
+                   f"for this model (skew fixed at 0):\n  {blank}: board not found\n")
+    assert not (tmp_path / "c.json").exists()
+
+
+def test_a_first_image_of_another_size_does_not_reject_the_others(synthetic_dir, tmp_path, capsys):
+    # six photos, only the first 800x600: the five 640x480 ones calibrate, the first is rejected
+    folder, _ = synthetic_dir
+    files = sorted(folder.glob("view*.png"))
+    first = cv2.imread(str(files[0]), cv2.IMREAD_UNCHANGED)
+    big = tmp_path / "a_big.png"
+    cv2.imwrite(str(big), cv2.copyMakeBorder(first, 0, 120, 0, 160, cv2.BORDER_REPLICATE))
+    status = main(["calibrate", str(big), *map(str, files[1:]), "--pattern", "9x6", "--square", "0.025",
+                   "--dist-model", "k1k2", "--out", str(tmp_path / "c.json")])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert "5 of 6 images used" in out
+    assert f"{big}: image size 800x600 (1 image of the 6) differs from the 640x480 of 5 of the 6 images" in out
+    assert CalibrationResult.load(tmp_path / "c.json").image_size == (640, 480)
+
+
+def test_a_pattern_of_squares_gets_a_hint(synthetic_dir, tmp_path, capsys):
+    folder, _ = synthetic_dir
+    status = main(["calibrate", str(folder / "view00.png"), str(folder / "view01.png"), "--pattern", "10x7",
+                   "--square", "0.025", "--out", str(tmp_path / "c.json")])
+    err = capsys.readouterr().err
+    assert status == 1
+    assert ("no usable images: the 10x7 board was found in none of the 2 image(s) — is the pattern the number "
+            "of INNER corners (columns x rows)? For a board of 10 x 7 squares it is 9x6.") in err
+    # 9x6 is right for these images: they calibrate
+    assert main(["calibrate", str(folder), "--pattern", "9x6", "--square", "0.025",
+                 "--dist-model", "k1k2", "--out", str(tmp_path / "c.json")]) == 0
+    capsys.readouterr()
+
+
+def test_an_undetermined_model_is_a_warning_line_of_the_summary(synthetic_dir, tmp_path, capsys):
+    folder, _ = synthetic_dir
+    files = [str(folder / "view00.png"), str(folder / "view01.png")]
+    status = main(["calibrate", *files, "--pattern", "9x6", "--square", "0.025", "--out", str(tmp_path / "c.json")])
+    captured = capsys.readouterr()
+    assert status == 0
+    assert ("\nWarning: 2 views of a planar target are too few for the 5-term distortion model 'k1k2p1p2k3'"
+            in captured.out)
+    assert "--dist-model k1k2" in captured.out and "CalibrationWarning" not in captured.err
+    assert (tmp_path / "c.json").exists()
+    # the suggested model: no warning
+    assert main(["calibrate", *files, "--pattern", "9x6", "--square", "0.025", "--dist-model", "k1k2",
+                 "--out", str(tmp_path / "c.json")]) == 0
+    assert "Warning" not in capsys.readouterr().out
 
 
 def test_undistort_errors(synthetic_dir, tmp_path, capsys):

@@ -122,11 +122,14 @@ def test_detect_boards_skips_and_reports(tmp_path, rendered):
     garbage.write_bytes(b"this is not an image")
     missing = tmp_path / "missing.png"
     det = detect_boards([good, blank, small, garbage, missing, rendered.image], PATTERN, 0.025, progress=False)
+    small_reason = "image size 320x240 (1 image of the 6) differs from the 640x480 of 3 of the 6 images"
+    if find_corners(cv2.imread(str(small), cv2.IMREAD_UNCHANGED), PATTERN) is None:
+        small_reason += "; board not found"
     assert det.image_size == (640, 480)
     assert det.names == [str(good), "image 5"]
     assert det.rejected == [
         (str(blank), "board not found"),
-        (str(small), "image size differs: got 320x240, expected 640x480"),
+        (str(small), small_reason),
         (str(garbage), "unreadable file"),
         (str(missing), "unreadable file"),
     ]
@@ -137,6 +140,46 @@ def test_detect_boards_skips_and_reports(tmp_path, rendered):
     # tuple unpacking, in the documented order
     obj, img, size, names, rejected = det
     assert size == (640, 480) and names == det.names
+
+
+def _bigger(image, width=800, height=600):
+    """The image on a larger canvas (the board stays where it was, and detectable)."""
+    h, w = image.shape[:2]
+    return cv2.copyMakeBorder(image, 0, height - h, 0, width - w, cv2.BORDER_REPLICATE)
+
+
+def test_detect_boards_keeps_the_size_with_the_most_boards_reading_each_image_once(tmp_path, rendered, monkeypatch):
+    # The first photo alone is 800x600: the five 640x480 ones are kept, not rejected.
+    import camlib.calibration.detect as detect
+
+    files = []
+    for i, image in enumerate([_bigger(rendered.image)] + [rendered.image] * 5):
+        files.append(tmp_path / f"v{i}.png")
+        cv2.imwrite(str(files[-1]), image)
+    reads = []
+    real_read = detect._read
+    monkeypatch.setattr(detect, "_read", lambda item, index: reads.append(item) or real_read(item, index))
+    det = detect_boards(files, PATTERN, 0.025, progress=False)
+    assert reads == files  # one pass: each file read once
+    assert det.image_size == (640, 480)
+    assert det.names == [str(f) for f in files[1:]]
+    assert det.rejected == [(str(files[0]), "image size 800x600 (1 image of the 6) differs from the "
+                                            "640x480 of 5 of the 6 images")]
+    ref = find_corners(rendered.image, PATTERN)
+    for pts in det.image_points:
+        np.testing.assert_array_equal(pts, ref)
+    # the size of the most boards wins even when more images of another size have none
+    blank = np.full((480, 640), 200, np.uint8)
+    det = detect_boards([blank, blank, blank, _bigger(rendered.image), _bigger(rendered.image)], PATTERN,
+                        progress=False)
+    assert det.image_size == (800, 600) and det.names == ["image 3", "image 4"]
+    assert det.rejected[0] == ("image 0", "image size 640x480 (3 images of the 5) differs from the 800x600 "
+                                          "of 2 of the 5 images; board not found")
+    # a tie: the size seen first
+    det = detect_boards([_bigger(rendered.image), rendered.image], PATTERN, progress=False)
+    assert det.image_size == (800, 600) and det.names == ["image 0"]
+    assert det.rejected == [("image 1", "image size 640x480 (1 image of the 2) differs from the 800x600 "
+                                        "of 1 of the 2 images")]
 
 
 def test_detect_boards_progress_is_quiet_when_not_a_terminal(capsys, rendered):

@@ -137,7 +137,13 @@ def _need_for(case_id: str) -> None:
 
 
 # An exception class has no parameters of its own to document.
-DOC_NAMES = sorted(n for n in camlib.__all__ if n != "ConvergenceError")
+def _is_exception(name: str) -> bool:
+    """Errors and warnings (ConvergenceError, CalibrationWarning) document no call."""
+    obj = PUBLIC.get(name)
+    return isinstance(obj, type) and issubclass(obj, BaseException)
+
+
+DOC_NAMES = sorted(n for n in camlib.__all__ if not _is_exception(n))
 
 
 @pytest.mark.parametrize("name", [_case("doc_sections", n, n) for n in DOC_NAMES])
@@ -746,8 +752,8 @@ INPLACE = [
 
 def test_inplace_table_covers_every_public_function():
     covered = {re.split(r"[-.]", c[0])[0] for c in INPLACE}
-    not_arrays = {"ConvergenceError", "chessboard_points", "normalised_projection_matrix", "perspective_matrix"}
-    missing = [n for n in PUBLIC if n not in covered and n not in not_arrays]
+    not_arrays = {"chessboard_points", "normalised_projection_matrix", "perspective_matrix"}
+    missing = [n for n in PUBLIC if n not in covered and n not in not_arrays and not _is_exception(n)]
     assert not missing, missing
 
 

@@ -153,3 +153,24 @@ def test_other_refinement_settings_match_worse(opencv_samples, published, both):
     gap_sample = abs(ours.K[0, 0] - published["K"][0, 0])
     gap_fine = abs(fine.K[0, 0] - published["K"][0, 0])
     assert gap_fine > 0.1 > 10 * gap_sample, (gap_fine, gap_sample)
+
+
+def test_the_thirteen_photos_determine_the_default_model_two_do_not(detections):
+    import warnings
+
+    from camlib.calibration.calibrate import CalibrationWarning
+
+    obj, img, size = detections.object_points, detections.image_points, detections.image_size
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        full = calibrate(obj, img, size)  # the default five terms
+    assert not [str(w.message) for w in caught if issubclass(w.category, CalibrationWarning)]
+    # k3 is the least determined term, and just: its deviation is below its value
+    assert full.std_intrinsics["k3"] < abs(full.dist[4]) < 2 * full.std_intrinsics["k3"]
+    # two of the photos (left01, left03): k3 is far from the 13 photos' and the command says so
+    with pytest.warns(CalibrationWarning, match=r"^2 views of a planar target are too few .* add views$"):
+        two = calibrate([obj[0], obj[2]], [img[0], img[2]], size)
+    assert abs(two.dist[4] - full.dist[4]) > 3 * full.std_intrinsics["k3"]
+    # the photos are 640 wide and 480 high: (480, 640) is refused, naming the order
+    with pytest.raises(ValueError, match=r"outside the image_size \(480, 640\) given.*\(height, width\) given\?$"):
+        calibrate(obj, img, (480, 640))

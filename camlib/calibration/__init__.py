@@ -17,8 +17,8 @@ order a calibration runs:
 
 from __future__ import annotations
 
-from camlib.calibration.calibrate import calibrate
+from camlib.calibration.calibrate import CalibrationWarning, calibrate
 from camlib.calibration.result import CalibrationResult
 from camlib.calibration.targets import box_points, chessboard_points
 
-__all__ = ["calibrate", "CalibrationResult", "chessboard_points", "box_points"]
+__all__ = ["calibrate", "CalibrationResult", "CalibrationWarning", "chessboard_points", "box_points"]

@@ -15,6 +15,8 @@ two classical steps:
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from camlib._validate import as_points, as_positive
@@ -25,7 +27,34 @@ from camlib.calibration.result import CalibrationResult
 from camlib.calibration.zhang import (_extrinsics_batch, extrinsics_from_homography,
                                       intrinsics_from_homographies, min_views, radial_distortion_linear)
 
-__all__ = ["calibrate"]
+__all__ = ["calibrate", "CalibrationWarning"]
+
+
+class CalibrationWarning(UserWarning):
+    """The views do not determine the calibrated model well.
+
+    :func:`calibrate` still returns its result, but warns (with a remedy: a
+    smaller ``dist_model``, or more views) when
+
+    - a planar target is seen in fewer views than :data:`EXTRA_VIEWS` more
+      than Zhang's minimum, for a model with k3 or the tangential terms;
+    - a term that a smaller model leaves out (k3; p1 and p2 together; k2 in
+      ``"k1k2"``; k1 in ``"k1"``) has a standard deviation larger than its
+      value, and that deviation moves the outermost points by more than
+      :data:`DETERMINED_PX` pixels.
+
+    The second rule looks only at those terms: a coefficient that no smaller
+    model drops (k1 and k2 beside k3) may be individually uncertain while the
+    distortion it makes with the others is well determined (on OpenCV's 13
+    photos k2 = 0.004 +- 0.07, k3 = 0.16 +- 0.16, p2 = -0.0001 +- 0.0002 beside
+    p1 = 0.0015 +- 0.0002: no warning).
+
+    Examples
+    --------
+    >>> issubclass(CalibrationWarning, UserWarning)  # silence it with warnings.simplefilter("ignore", ...)
+    True
+    """
+
 
 #: Views whose points' planarity (smallest / largest singular value) is below
 #: this are treated as planar.
@@ -72,6 +101,90 @@ def _check_views(object_points, image_points):
         out_o.append(o)
         out_i.append(i)
     return out_o, out_i
+
+
+#: How far (pixels) an image point may lie beyond the image, [-0.5, size - 0.5]:
+#: sub-pixel corner refinement next to the border, or rounding.
+IMAGE_MARGIN_PX = 3.0
+
+#: Views beyond Zhang's minimum (2, or 3 with skew) that a model with k3 or the
+#: tangential terms needs before :class:`CalibrationWarning` stays silent. On
+#: OpenCV's 13 photos, k3 from 2 of them ranged from -2.7 to +13.3 (+0.16 from
+#: all 13), with standard deviations that did not show it.
+EXTRA_VIEWS = 2
+
+#: A term whose standard deviation moves the outermost point by less than this
+#: (pixels) is harmless even when it exceeds the term's value (e.g. a zero
+#: coefficient of noise-free data).
+DETERMINED_PX = 0.1
+
+#: For each model: (the term or terms a smaller model leaves out, that model).
+_DROPPABLE = {
+    "k1": [(("k1",), "none")],
+    "k1k2": [(("k2",), "k1")],
+    "k1k2k3": [(("k3",), "k1k2")],
+    "k1k2p1p2": [(("p1", "p2"), "k1k2")],
+    "k1k2p1p2k3": [(("k3",), "k1k2p1p2"), (("p1", "p2"), "k1k2k3")],
+}
+
+
+def _check_inside(img, size, view_names) -> None:
+    """Every pixel within the image (a margin allowed); the farthest one is named, and a swapped
+    (height, width) suggested when the points fit it."""
+    w, h = size
+    lo = -0.5 - IMAGE_MARGIN_PX
+    excess = [np.maximum(lo - i, i - (np.array([w, h]) - 0.5 + IMAGE_MARGIN_PX)).max(axis=1) for i in img]
+    worst = [float(e.max()) for e in excess]
+    v = int(np.argmax(worst))
+    if worst[v] <= 0:
+        return
+    u, vv = img[v][int(np.argmax(excess[v]))]
+    name = f" ({view_names[v]})" if view_names is not None else ""
+    pts = np.concatenate(img)
+    swapped = bool(np.all(pts >= lo) and np.all(pts <= np.array([h, w]) - 0.5 + IMAGE_MARGIN_PX))
+    raise ValueError(
+        f"image_points[{v}]{name}: received a pixel at (u, v) = ({u:.6g}, {vv:.6g}), outside the "
+        f"image_size {(w, h)!r} given, expected pixels with u in [-0.5, {w - 0.5:g}] and v in "
+        f"[-0.5, {h - 0.5:g}] (within {IMAGE_MARGIN_PX:g} px): image_size is (width, height)"
+        + (f"; every point fits {(h, w)!r}: was (height, width) given?" if swapped else "")
+    )
+
+
+def _suggest(dist_model: str) -> str:
+    return f'use dist_model="{dist_model}" (camlib calibrate --dist-model {dist_model}) or add views'
+
+
+def _determination_warnings(model: Model, V: int, planar: bool, need: int, K, dist, std, img) -> list[str]:
+    """Why these views do not determine the model well (empty: they do)."""
+    out = []
+    terms = DIST_MODELS[model.dist_model]
+    if planar and len(terms) > 2 and V < need + EXTRA_VIEWS:
+        out.append(
+            f"{V} view{'s' if V != 1 else ''} of a planar target are too few for the {len(terms)}-term "
+            f"distortion model {model.dist_model!r}: the terms beyond k1 and k2 need at least "
+            f"{need + EXTRA_VIEWS} views, with the board at varied positions; "
+            + _suggest("k1k2")
+        )
+    # the outermost point's radius in normalised (distorted) coordinates
+    pts = np.concatenate(img)
+    r = float(np.sqrt((((pts - K[:2, 2]) / [K[0, 0], K[1, 1]]) ** 2).sum(axis=1)).max())
+    f = 0.5 * (K[0, 0] + K[1, 1])
+    value = dict(zip(("k1", "k2", "p1", "p2", "k3"), dist))
+    # the displacement (pixels) at radius r per unit of each coefficient
+    reach = {"k1": f * r ** 3, "k2": f * r ** 5, "k3": f * r ** 7, "p1": 3 * f * r ** 2, "p2": 3 * f * r ** 2}
+    for names, smaller in _DROPPABLE.get(model.dist_model, []):
+        if not all(std[n] > abs(value[n]) for n in names):
+            continue
+        moved = max(std[n] * reach[n] for n in names)
+        if moved <= DETERMINED_PX:
+            continue
+        values = ", ".join(f"{n} = {value[n]:.2g} +- {std[n]:.2g}" for n in names)
+        out.append(
+            f"{values} {'is' if len(names) == 1 else 'are'} not determined by these {V} views "
+            f"(standard deviation above the value, moving the outermost points by {moved:.2g} px): "
+            + _suggest(smaller)
+        )
+    return out
 
 
 #: Planar views whose board normals all lie within this angle (degrees) of one
@@ -168,7 +281,8 @@ def calibrate(object_points, image_points, image_size, *, skew: bool = False,
         Their pixels, in OpenCV's convention (pixel centres at whole numbers).
         OpenCV's (N, 1, 2) arrays are accepted.
     image_size : (int, int)
-        ``(width, height)`` in pixels.
+        ``(width, height)`` in pixels. Every image point must lie in it
+        (within :data:`IMAGE_MARGIN_PX` of ``[-0.5, size - 0.5]``).
     skew : bool
         Estimate the skew ``K[0, 1]`` (OpenCV cannot; needs >= 3 views).
     dist_model : str
@@ -207,11 +321,20 @@ def calibrate(object_points, image_points, image_size, *, skew: bool = False,
     Raises
     ------
     ValueError
-        Mismatched views or point counts, NaN, too few views or points for
+        Image points outside ``image_size`` (e.g. given as (height, width)),
+        mismatched views or point counts, NaN, too few views or points for
         the model, non-finite or coplanar input where a 3D target is needed,
         or views that make the closed form singular (all boards parallel).
     camlib.ConvergenceError
         If the refinement does not converge within ``max_nfev``.
+
+    Warns
+    -----
+    CalibrationWarning
+        When the views do not determine the model well: too few views for a
+        model with k3 or tangential terms, or a term that a smaller model
+        leaves out with a standard deviation above its value (see
+        :class:`CalibrationWarning`); the message says what to do.
 
     Examples
     --------
@@ -240,6 +363,7 @@ def calibrate(object_points, image_points, image_size, *, skew: bool = False,
     V = len(obj)
     if view_names is not None and len(view_names) != V:
         raise ValueError(f"view_names: received {len(view_names)} names, expected {V} (one per view)")
+    _check_inside(img, size, view_names)
     say = print if verbose else (lambda *a, **k: None)
 
     pp = np.array([(size[0] - 1) / 2.0, (size[1] - 1) / 2.0])
@@ -263,8 +387,8 @@ def calibrate(object_points, image_points, image_size, *, skew: bool = False,
     # ---- 1. closed-form initialisation
     Rs = [None] * V
     ts = [None] * V
+    need = min_views(model.skew, model.fix_principal_point, model.fix_aspect_ratio and not model.skew)
     if all(flat):
-        need = min_views(model.skew, model.fix_principal_point, model.fix_aspect_ratio and not model.skew)
         if V < need:
             raise ValueError(
                 f"object_points: received {V} view(s) of a planar target, expected at least {need} "
@@ -330,6 +454,8 @@ def calibrate(object_points, image_points, image_size, *, skew: bool = False,
                 f"(at least {MIN_ANGLE:g} degrees apart): parallel boards leave the focal lengths undetermined"
             )
     std_i, std_e = covariance_intrinsics(ref, model)
+    for message in _determination_warnings(model, V, all(flat), need, ref.K, ref.dist, std_i, img):
+        warnings.warn(message, CalibrationWarning, stacklevel=2)
     counts = np.array([len(o) for o in obj])
     sq = (ref.residuals ** 2).sum(axis=1)
     bounds = np.concatenate([[0], np.cumsum(counts)])

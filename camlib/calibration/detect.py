@@ -121,11 +121,6 @@ def board_points(pattern, square) -> np.ndarray:
     from camlib.calibration.targets import chessboard_points
 
     return chessboard_points(parse_pattern(pattern), as_positive(square, "square"))
-    j, i = np.meshgrid(np.arange(cols), np.arange(rows))
-    pts = np.zeros((rows * cols, 3))
-    pts[:, 0] = j.ravel() * square
-    pts[:, 1] = i.ravel() * square
-    return pts
 
 
 def _to_gray(image, name: str = "image") -> np.ndarray:
@@ -271,12 +266,15 @@ class BoardDetections(NamedTuple):
     image_points : list of ndarray, each (N, 2)
         The detected corners in pixels, one array per accepted view.
     image_size : tuple (width, height) or None
-        The size shared by all accepted views (None if no image was read).
+        The size shared by all accepted views: the one with the most detected
+        boards (None if no image was read).
     names : list of str
         The accepted views (file names, or ``"image 3"`` for arrays).
     rejected : list of (str, str)
-        The skipped views and why: ``"board not found"``,
-        ``"image size differs: got WxH, expected WxH"``, ``"unreadable file"``.
+        The skipped views and why, in the input's order: ``"board not found"``,
+        ``"unreadable file"``, ``"not an image (...)"``, or ``"image size
+        800x600 (1 image of the 6) differs from the 640x480 of 5 of the 6
+        images"`` (with ``"; board not found"`` appended when it was not).
     """
 
     object_points: list
@@ -330,8 +328,11 @@ def detect_boards(
     -------
     BoardDetections
         ``(object_points, image_points, image_size, names, rejected)``.
-        Every accepted view has the size of the first image that could be
-        read; the others are rejected with the sizes in the reason.
+        The board is looked for in every readable image (each is read once);
+        the accepted views are those of the size with the most detected
+        boards (ties: the size seen first), and the views of any other size
+        are rejected with both sizes, and how many images have each, in the
+        reason.
 
     Examples
     --------
@@ -357,33 +358,58 @@ def detect_boards(
 
     show = bool(progress) and sys.stderr.isatty() and len(items) > 1
     bar = tqdm(items, desc="detecting corners", unit="image", file=sys.stderr, disable=not show, leave=False)
-    obj, img, names, rejected = [], [], [], []
-    size = None
+    # One pass: read each image once and look for the board whatever its size;
+    # keep (name, size, corners or None, reason) and choose the size afterwards.
+    seen = []
     for index, item in enumerate(bar):
         name, image = _read(item, index)
         if image is None:
-            rejected.append((name, REASON_UNREADABLE))
+            seen.append((name, None, None, REASON_UNREADABLE))
             continue
         try:
             a = np.asarray(image)
             gray = _to_gray(a)
         except ValueError as exc:
-            rejected.append((name, f"not an image ({exc})"))
+            seen.append((name, None, None, f"not an image ({exc})"))
             continue
         this = (int(a.shape[1]), int(a.shape[0]))
-        if size is None:
-            size = this
-        elif this != size:
-            rejected.append(
-                (name, f"image size differs: got {this[0]}x{this[1]}, expected {size[0]}x{size[1]}")
-            )
-            continue
         corners = find_corners(gray, (cols, rows), **find_kwargs)
-        if corners is None:
-            rejected.append((name, REASON_NOT_FOUND))
-            continue
-        obj.append(model.copy())
-        img.append(corners)
-        names.append(name)
+        seen.append((name, this, corners, None if corners is not None else REASON_NOT_FOUND))
     bar.close()
+
+    size = _reference_size(seen)
+    n_images = {}
+    for _, this, _, _ in seen:
+        if this is not None:
+            n_images[this] = n_images.get(this, 0) + 1
+    obj, img, names, rejected = [], [], [], []
+    for name, this, corners, reason in seen:
+        if this is not None and this != size:
+            why = (f"image size {this[0]}x{this[1]} ({_count(n_images[this])} of the {len(items)}) differs "
+                   f"from the {size[0]}x{size[1]} of {n_images[size]} of the {len(items)} images")
+            rejected.append((name, why if corners is not None else f"{why}; {REASON_NOT_FOUND}"))
+        elif reason is not None:
+            rejected.append((name, reason))
+        else:
+            obj.append(model.copy())
+            img.append(corners)
+            names.append(name)
     return BoardDetections(obj, img, size, names, rejected)
+
+
+def _count(n: int) -> str:
+    return f"{n} image" if n == 1 else f"{n} images"
+
+
+def _reference_size(seen) -> tuple | None:
+    """The (width, height) with the most detected boards, the first seen among ties (so, with
+    no board at all, the first readable image's). None when no image could be read."""
+    boards, first = {}, {}
+    for k, (_, this, corners, _) in enumerate(seen):
+        if this is None:
+            continue
+        first.setdefault(this, k)
+        boards[this] = boards.get(this, 0) + (corners is not None)
+    if not first:
+        return None
+    return min(first, key=lambda s: (-boards[s], first[s]))
