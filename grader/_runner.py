@@ -85,7 +85,10 @@ def _encode_value(value, np, max_values):
         return {"problem": f"it returned a {returned}, not an array of numbers ({str(exc)[:200]})"}
     if arr.size > max_values:
         return {"problem": f"it returned an array of {arr.size} values (shape {arr.shape}), far more than expected"}
-    return {"value": {"shape": list(arr.shape), "data": arr.ravel().tolist()}, "returned": returned}
+    dtype = ""
+    if isinstance(value, (np.ndarray, np.generic)):
+        dtype = str(value.dtype)[:20]
+    return {"value": {"shape": list(arr.shape), "data": arr.ravel().tolist()}, "returned": returned, "dtype": dtype}
 
 
 def _message(exc):

@@ -16,8 +16,15 @@ A case passes when the student's function returns an array of the reference's
 shape whose values agree with it (NaN where the reference has NaN), or raises
 a ``ValueError`` when the reference does (a question whose answer is not
 unique gives its own ``judge``: the homography of exercise 05, fitted to
-noisy points, passes on its reprojection error). A question scores its points times
-the fraction of its cases that pass. When a wrong answer matches a classic
+noisy points, passes on its reprojection error). A question scores
+
+    points x (value cases passed / value cases)
+           x (1 - BAD_INPUT_SHARE + BAD_INPUT_SHARE x bad-input cases passed / bad-input cases)
+
+with ``BAD_INPUT_SHARE = 0.2``: the right answers earn 80 % of the points, and
+rejecting bad input earns the other 20 % only as far as the answers are
+right, so that a function that computes nothing (it only raises, or returns
+None) scores 0, and a right one that checks nothing loses 20 %. When a wrong answer matches a classic
 mistake (the focal length forgotten, P1 and P2 swapped, OpenCV's pixel
 convention instead of the slides'...), the feedback names the mistake.
 
@@ -60,6 +67,8 @@ __all__ = [
     "EXERCISES",
     "VISIBLE_SEED",
     "HIDDEN_SEED",
+    "BAD_INPUT_SHARE",
+    "SCORING_RULE",
     "get_question",
     "cases_for",
     "evaluate",
@@ -75,6 +84,13 @@ HIDDEN_SEED = 1214
 #: Relative and absolute tolerances of the comparison with the reference.
 RTOL = 1e-9
 ATOL = 1e-12
+
+#: Share of a question's points for rejecting bad input; it is awarded in
+#: proportion to the value cases passed (see :attr:`Result.score`).
+BAD_INPUT_SHARE = 0.2
+#: The rule, as the check cells print it.
+SCORING_RULE = (f"Scoring: the right answers earn {100 - round(100 * BAD_INPUT_SHARE)} % of the points; rejecting "
+                f"bad input earns the other {round(100 * BAD_INPUT_SHARE)} %, only as far as the answers are right.")
 
 
 # ---------------------------------------------------------------------------
@@ -157,11 +173,13 @@ class Outcome:
     Either ``value`` (the returned object as a float64 array) or ``error``
     (the exception's type name and message, with ``value_error`` telling
     whether it is a ``ValueError``). ``returned`` names the type of what was
-    returned; ``problem`` explains a value that is not an array of numbers.
+    returned and ``dtype`` its numpy dtype, when it had one (``"float32"``);
+    ``problem`` explains a value that is not an array of numbers.
     """
 
     value: np.ndarray | None = None
     returned: str = ""
+    dtype: str = ""
     error: tuple[str, str] | None = None
     value_error: bool = False
     problem: str = ""
@@ -177,6 +195,12 @@ class CaseResult:
     passed: bool
     message: str = ""
     hint: str = ""
+    #: True for a bad-input case (a ValueError is expected).
+    bad_input: bool = False
+
+
+def _fraction(cases: list[CaseResult]) -> tuple[int, int]:
+    return sum(c.passed for c in cases), len(cases)
 
 
 @dataclass
@@ -194,9 +218,28 @@ class Result:
 
     @property
     def score(self) -> float:
-        if not self.cases:
-            return 0.0
-        return round(self.points * self.passed / len(self.cases), 2)
+        """``points x v x (1 - BAD_INPUT_SHARE + BAD_INPUT_SHARE x b)``, rounded to 0.01.
+
+        ``v`` is the fraction of the value cases passed, ``b`` that of the
+        bad-input cases (1 when the question has none): rejecting bad input
+        counts only as far as the answers are right.
+        """
+        v_passed, v_total = _fraction([c for c in self.cases if not c.bad_input])
+        b_passed, b_total = _fraction([c for c in self.cases if c.bad_input])
+        if not v_total:  # only bad-input cases (no question is like this)
+            return round(self.points * b_passed / b_total, 2) if b_total else 0.0
+        b = b_passed / b_total if b_total else 1.0
+        return round(self.points * v_passed / v_total * (1.0 - BAD_INPUT_SHARE + BAD_INPUT_SHARE * b), 2)
+
+    def scoring(self) -> str:
+        """How the score is made, for the report: ``points: 2 x 3/4 answers right x (0.8 + 0.2 x 1/2 ...)``."""
+        v_passed, v_total = _fraction([c for c in self.cases if not c.bad_input])
+        b_passed, b_total = _fraction([c for c in self.cases if c.bad_input])
+        text = f"points: {_fmt_points(self.points)} x {v_passed}/{v_total} answers right"
+        if b_total:
+            keep = _fmt_points(round(1.0 - BAD_INPUT_SHARE, 6))
+            text += f" x ({keep} + {_fmt_points(BAD_INPUT_SHARE)} x {b_passed}/{b_total} bad inputs rejected)"
+        return text
 
     def report(self, *, show_passed: bool = True, which: str = "") -> str:
         """The feedback as text, one line per case, details under failures."""
@@ -206,6 +249,7 @@ class Result:
             f"{self.question}: {self.passed}/{len(self.cases)} {which}cases passed, "
             f"{_fmt_points(self.score)}/{_fmt_points(self.points)} points\n"
         )
+        out.write(_indent(self.scoring(), 2))
         if self.reason:
             out.write(_indent(self.reason, 2))
         not_run = bool(self.reason) and all(not c.passed and c.message == self.reason for c in self.cases)
@@ -260,11 +304,23 @@ def describe_inputs(params: tuple[str, ...], case: Case) -> str:
 def to_outcome(value) -> Outcome:
     """The :class:`Outcome` of a returned object."""
     returned = type(value).__name__
+    dtype = str(value.dtype) if isinstance(value, (np.ndarray, np.generic)) else ""
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         return Outcome(returned=returned, problem=f"it returned a {returned}, not an array of numbers ({exc})")
-    return Outcome(value=arr, returned=returned)
+    return Outcome(value=arr, returned=returned, dtype=dtype)
+
+
+#: Float types too narrow for the comparison (float64 is expected).
+_NARROW_FLOATS = ("float16", "float32")
+
+
+def _dtype_hint(outcome: Outcome) -> str:
+    if outcome.dtype in _NARROW_FLOATS:
+        return (f"your result is {outcome.dtype}; return float64 ({outcome.dtype} keeps about "
+                f"{7 if outcome.dtype == 'float32' else 3} significant digits, the comparison asks for 9)")
+    return ""
 
 
 def call_outcome(func: Callable, case: Case) -> Outcome:
@@ -346,7 +402,10 @@ def compare(question: Question, case: Case, outcome: Outcome) -> tuple[bool, str
                 f"write {question.function} in the solution cell, replacing the "
                 "`raise NotImplementedError(...)` line"
             )
-        return False, f"it raised {name}: {msg}", ""
+        hint = ""
+        if name in ("ModuleNotFoundError", "ImportError") and "camlib" in msg:
+            hint = "camlib is not available to your code when the notebook is graded: use numpy only"
+        return False, f"it raised {name}: {msg}", hint
     if outcome.value is None:
         return False, outcome.problem, ""
     got = outcome.value
@@ -355,7 +414,7 @@ def compare(question: Question, case: Case, outcome: Outcome) -> tuple[bool, str
         return False, f"expected an array of shape {expected.shape}, got shape {got.shape}", hint
     if question.judge is not None:
         passed, message, judge_hint = question.judge(case, expected, got)
-        return (True, "", "") if passed else (False, message, hint or judge_hint)
+        return (True, "", "") if passed else (False, message, hint or _dtype_hint(outcome) or judge_hint)
     close = _close(got, expected)
     if np.all(close):
         return True, "", ""
@@ -363,8 +422,12 @@ def compare(question: Question, case: Case, outcome: Outcome) -> tuple[bool, str
     nan_missing = np.isnan(expected) & ~np.isnan(got)
     if np.any(nan_missing) and not hint:
         hint = question.nan_hint
+    hint = hint or _dtype_hint(outcome)
     with np.errstate(all="ignore"):
-        diff = np.abs(np.where(np.isnan(got) | np.isnan(expected), np.inf, got - expected))
+        # 0 where the values agree (both NaN included), inf where exactly one is NaN
+        diff = np.abs(got - expected)
+        diff = np.where(np.isnan(got) != np.isnan(expected), np.inf, diff)
+        diff = np.where(close | np.isnan(diff), 0.0, diff)
     worst = tuple(int(i) for i in np.unravel_index(int(np.argmax(diff)), diff.shape)) if diff.ndim else ()
     lines = [
         f"{bad.shape[0]} of {expected.size} values differ from the reference; "
@@ -649,6 +712,7 @@ def _norm2image_visible(rng):
         Case("one point, an ideal 640 x 480 camera", (np.array([[0.05, -0.025]]), K0)),
         Case("six random points, f_u != f_v", (rng.uniform(-0.5, 0.5, size=(6, 2)), _random_K(rng))),
         Case("a batch of 3 x 2 points, shape (3, 2, 2)", (rng.uniform(-0.5, 0.5, size=(3, 2, 2)), _random_K(rng))),
+        Case("a camera with skew K[0, 1] = 2", (rng.uniform(-0.5, 0.5, size=(4, 2)), _random_K(rng, skew=2.0))),
         Case("bad input: K of shape (3, 4)", (np.array([[0.1, 0.2]]), np.hstack([K0, np.zeros((3, 1))])), raises=True),
     ]
 
@@ -675,6 +739,12 @@ def _n2i_transposed(points_norm, K):
     p = np.asarray(points_norm, dtype=float)
     h = np.concatenate([p, np.ones_like(p[..., :1])], axis=-1) @ np.asarray(K, dtype=float)
     return h[..., :2]
+
+
+def _n2i_transposed_divided(points_norm, K):
+    p = np.asarray(points_norm, dtype=float)
+    h = np.concatenate([p, np.ones_like(p[..., :1])], axis=-1) @ np.asarray(K, dtype=float)
+    return h[..., :2] / h[..., 2:]
 
 
 def _n2i_no_pp(points_norm, K):
@@ -705,6 +775,8 @@ _NORM2IMAGE = Question(
     mistakes=(
         Mistake("you ignored the skew K[0, 1]: u = f_u x + K[0, 1] y + c_u", _n2i_no_skew),
         Mistake("you multiplied the rows by K instead of K^T: for points as rows, [u v 1] = [x y 1] K^T", _n2i_transposed),
+        Mistake("you multiplied the rows by K instead of K^T (and divided by the third coordinate): for points as "
+                "rows, [u v 1] = [x y 1] K^T", _n2i_transposed_divided),
         Mistake("add the principal point: u = f_u x + c_u, v = f_v y + c_v (E5)", _n2i_no_pp),
         Mistake("return (u, v) only, shape (..., N, 2): drop the homogeneous 1", _n2i_homogeneous),
         Mistake("f_u = K[0, 0] scales x and f_v = K[1, 1] scales y: yours are swapped", _n2i_swapped_f),
@@ -1417,10 +1489,10 @@ def score_outcomes(name: str, cases: list[Case], outcomes: list[Outcome | None],
     for i, (case, outcome) in enumerate(zip(cases, outcomes), start=1):
         inputs = describe_inputs(q.params, case)
         if outcome is None:
-            results.append(CaseResult(i, case.label, inputs, False, reason or "not run"))
+            results.append(CaseResult(i, case.label, inputs, False, reason or "not run", bad_input=case.raises))
             continue
         passed, message, hint = compare(q, case, outcome)
-        results.append(CaseResult(i, case.label, inputs, passed, message, hint))
+        results.append(CaseResult(i, case.label, inputs, passed, message, hint, bad_input=case.raises))
     return Result(name, float(q.points), results, reason=reason)
 
 
@@ -1454,10 +1526,12 @@ def check(name: str, func: Callable, *, hidden: bool = False) -> None:
     >>> import camlib
     >>> check("01.perspective_matrix", camlib.perspective_matrix)
     01.perspective_matrix: 3/3 visible cases passed, 1/1 points
+      points: 1 x 3/3 answers right
       ok    1. f = 1
       ok    2. f = 0.5
       ok    3. f = 0.035
     All visible cases pass. Grading adds hidden cases: other inputs and bad input.
+    Scoring: the right answers earn 80 % of the points; rejecting bad input earns the other 20 %, only as far as the answers are right.
     """
     result = evaluate(name, func, hidden=hidden)
     which = "visible and hidden" if hidden else "visible"
@@ -1467,4 +1541,5 @@ def check(name: str, func: Callable, *, hidden: bool = False) -> None:
             text += "All visible and hidden cases pass.\n"
         else:
             text += "All visible cases pass. Grading adds hidden cases: other inputs and bad input.\n"
+    text += SCORING_RULE + "\n"
     print(text, end="")

@@ -7,8 +7,12 @@ The submissions folder may hold either layout (or both):
 
 A notebook is matched to its exercise by its number and name (``01_...`` to
 ``06_...``, the names of the notebooks in ``exercises/``; a suffix such as
-``" (1)"`` added by a download is tolerated). Anything else is listed as
-ignored, in the student's feedback and in the summary.
+``" (1)"`` added by a download is tolerated, and so is the case of the
+``.ipynb`` extension). Every other file is listed as ignored, with the reason,
+in the student's feedback and in the summary; hidden files and folders (whose
+names start with a dot, such as ``.ipynb_checkpoints``) are skipped. A folder
+holding no exercise notebook at all is an error (:func:`grade_class` raises
+ValueError), not an empty CSV.
 
 Each notebook runs in its own child process (:mod:`grader.sandbox`): its code
 cells in order, except the check cells (those importing ``grader``), then
@@ -141,12 +145,17 @@ def _exercise_of(filename: str) -> str | None:
     return None
 
 
+def _is_notebook(path: Path) -> bool:
+    """A ``.ipynb`` file, whatever the case of the extension (``.IPYNB``)."""
+    return path.suffix.lower() == ".ipynb"
+
+
 def _split_flat(filename: str) -> tuple[str, str] | None:
     """``("ann", "01")`` for ``ann_01_perspective_projection.ipynb``."""
     stem = filename[: -len(".ipynb")]
     for number, ex in EXERCISES.items():
         for sep in ("_", "-"):
-            if stem.endswith(sep + ex.stem) and len(stem) > len(ex.stem) + 1:
+            if stem.lower().endswith(sep + ex.stem) and len(stem) > len(ex.stem) + 1:
                 return stem[: -len(ex.stem) - 1], number
     m = re.match(r"^(.+)[_-](\d{2})_[A-Za-z]", stem)
     if m and m.group(2) in EXERCISES:
@@ -191,16 +200,19 @@ def discover(root: Path) -> tuple[list[Submission], list[tuple[Path, str]], list
             continue
         if entry.is_dir():
             students.add(entry.name)
-            notebooks = sorted(p for p in entry.rglob("*.ipynb") if not _skip(p.relative_to(entry)))
-            if not notebooks:
+            files = sorted(p for p in entry.rglob("*") if not _skip(p.relative_to(entry)) and not p.is_dir())
+            if not any(_is_notebook(p) for p in files):
                 ignored.append((entry, "no notebook in this folder"))
-            for nb in notebooks:
+            for nb in files:
+                if not _is_notebook(nb):
+                    ignored.append((nb, "not a notebook (.ipynb)"))
+                    continue
                 number = _exercise_of(nb.name)
                 if number is None:
                     ignored.append((nb, "not named after an exercise (" + ", ".join(f"{n}_..." for n in EXERCISES) + ")"))
                 else:
                     add(entry.name, number, nb)
-        elif entry.suffix == ".ipynb":
+        elif entry.is_file() and _is_notebook(entry):
             split = _split_flat(entry.name)
             if split is None:
                 ignored.append((entry, "not named <student>_<exercise notebook>.ipynb"))
@@ -208,7 +220,7 @@ def discover(root: Path) -> tuple[list[Submission], list[tuple[Path, str]], list
                 students.add(split[0])
                 add(split[0], split[1], entry)
         else:
-            ignored.append((entry, "not a notebook"))
+            ignored.append((entry, "not a notebook (.ipynb)"))
     subs = sorted(found.values(), key=lambda s: (s.student, s.exercise))
     return subs, ignored, sorted(students)
 
@@ -285,7 +297,8 @@ def _decode_outcome(rec) -> Outcome | None:
             return None
         if not all(isinstance(d, (int, float)) and not isinstance(d, bool) for d in data):
             return None
-        return Outcome(value=np.array(data, dtype=np.float64).reshape(shape), returned=str(rec.get("returned", ""))[:40])
+        return Outcome(value=np.array(data, dtype=np.float64).reshape(shape), returned=str(rec.get("returned", ""))[:40],
+                       dtype=str(rec.get("dtype", ""))[:20])
     if "error" in rec:
         e = rec["error"]
         if isinstance(e, list) and len(e) == 2:
@@ -307,6 +320,26 @@ def _cell_notes(results: dict | None) -> list[str]:
     return notes
 
 
+#: Exceptions inside a graded function that point at the notebook or its
+#: environment rather than at the mathematics: the summary and the CSV's
+#: notes list the first of them in each question.
+_PROBLEM_ERRORS = frozenset({
+    "TimeoutError", "MemoryError", "RecursionError", "SystemExit", "KeyboardInterrupt",
+    "ModuleNotFoundError", "ImportError", "OSError", "FileNotFoundError", "PermissionError",
+})
+
+
+def _question_problem(name: str, cases: list[Case], outcomes: list[Outcome | None]) -> str:
+    """The first problem met while running a question's cases, as a note ('' if none)."""
+    for i, (case, outcome) in enumerate(zip(cases, outcomes), start=1):
+        if outcome is None:
+            return f"{name}: cases {i} to {len(cases)} were not run (the question ran out of time)"
+        if outcome.error is not None and outcome.error[0] in _PROBLEM_ERRORS:
+            err, msg = outcome.error
+            return f"{name}: case {i} ({case.label}) raised {err}: {msg[:200]}"
+    return ""
+
+
 def _interpret(ex: Exercise, cases: dict[str, list[Case]], run: RunResult) -> tuple[dict[str, Result], list[str]]:
     results = run.results if isinstance(run.results, dict) else None
     questions = results.get("questions") if results else None
@@ -326,6 +359,9 @@ def _interpret(ex: Exercise, cases: dict[str, list[Case]], run: RunResult) -> tu
             outcomes += [None] * (len(qcases) - len(outcomes))
             reason = "" if all(o is not None for o in outcomes) else "some cases were not run: the question ran out of time"
             graded[name] = score_outcomes(name, qcases, outcomes, reason=reason)
+            problem = _question_problem(name, qcases, outcomes)
+            if problem:
+                notes.append(problem)
             continue
         if isinstance(rec, dict) and "missing" in rec:
             reason = str(rec["missing"])[:200]
@@ -455,6 +491,12 @@ def grade_class(
         that at least one notebook was found for.
     progress : bool
         Show a progress bar (tqdm) over the notebooks.
+
+    Raises
+    ------
+    ValueError
+        ``submissions`` is not a folder or holds no exercise notebook at all;
+        ``jobs`` < 1; an unknown exercise or sandbox mode.
     """
     from tqdm import tqdm
 
@@ -465,6 +507,12 @@ def grade_class(
     out_csv = Path(out_csv).resolve()
     feedback_dir = Path(feedback_dir).resolve() if feedback_dir else out_csv.with_name(out_csv.stem + "_feedback")
     subs, ignored, students = discover(root)
+    if not subs:
+        raise ValueError(
+            f"submissions: received {str(root)!r}, which holds no exercise notebook (expected "
+            f"<student>/NN_topic.ipynb or <student>_NN_topic.ipynb, e.g. ann/01_perspective_projection.ipynb)"
+            + (f"; {len(ignored)} other file(s) or folder(s) found" if ignored else ": the folder is empty")
+        )
     if exercises is None:
         exercises = sorted({s.exercise for s in subs})
     else:

@@ -14,14 +14,18 @@ Each submission runs in a child process started by :func:`run_job`, with:
 The modes, chosen by :func:`detect_mode` (``"auto"``) or by name:
 
 ``bwrap``
-    ``bwrap`` (Debian package ``bubblewrap``) on the path and working. The
-    child sees the file system read-only, with the course checkout's parent
-    folder, the submissions, the output folder, ``/root`` and ``/home``
-    replaced by empty read-only folders (the virtual environment alone is
-    bound back, read-only); ``/tmp`` is a small private tmpfs; only the job
-    folder is writable. No network, its own PID namespace, user ``nobody``.
-    It cannot read ``solutions/``, camlib (the reference answers) or another
-    student's notebook, and cannot write into the checkout.
+    ``bwrap`` (Debian package ``bubblewrap``) on the path and working. An
+    allow-list: the child starts from an empty root and sees, read-only,
+    only ``/usr``, a few files of ``/etc`` (the loader's cache, passwd,
+    group, localtime), ``/bin``, ``/lib``, ``/lib64`` and ``/sbin``
+    (links into ``/usr`` on merged-/usr systems), the base interpreter and
+    the environment (``sys.base_prefix``, ``sys.prefix``, its
+    site-packages), a fresh ``/dev`` and ``/proc``; ``/tmp`` is a small
+    private tmpfs and the job folder, at ``/tmp/job``, is the only other
+    writable place. No network, its own PID namespace, user ``nobody``.
+    It cannot read the checkout (``solutions/``, camlib: the reference
+    answers), a copy of it anywhere else on the machine, or another
+    student's notebook, and cannot write anywhere but ``/tmp``.
 ``unshare``
     No working bwrap, but running as root: ``unshare --net`` cuts the
     network and the child runs as ``nobody`` (uid 65534) with no
@@ -120,35 +124,92 @@ def site_dirs() -> list[str]:
     return paths
 
 
+#: Folders of the system bound read-only into the sandbox (when they exist).
+_SYSTEM_DIRS = ("/usr",)
+#: The few files of /etc that the dynamic loader and Python use, bound read-only
+#: one by one (when they exist). Not all of /etc: inside bwrap's user namespace
+#: the child reads files with the caller's rights, and for root that would
+#: include /etc/shadow and the SSH host keys.
+_ETC_FILES = ("/etc/ld.so.cache", "/etc/ld.so.conf", "/etc/ld.so.conf.d", "/etc/localtime",
+              "/etc/passwd", "/etc/group", "/etc/nsswitch.conf", "/etc/alternatives")
+#: Top-level folders that merged-/usr systems make symbolic links into /usr:
+#: recreated as the same links in the sandbox, or bound read-only when real folders.
+_SYSTEM_LINKS = ("/bin", "/lib", "/lib64", "/sbin")
+
+
+def _python_dirs() -> list[Path]:
+    """What the child's interpreter needs besides the system: its installation and the environment.
+
+    The base interpreter (``sys.base_prefix``, the folder of the real
+    executable), the environment (``sys.prefix``, its ``bin``) and its
+    site-packages (:func:`site_dirs`), each as given and as its real path
+    (a symbolic link may point elsewhere), outermost folders only.
+    """
+    given = [sys.base_prefix, os.path.dirname(sys.executable), os.path.dirname(os.path.realpath(sys.executable)),
+             sys.prefix, *site_dirs()]
+    paths = []
+    for g in given:
+        for p in (Path(os.path.abspath(g)), Path(os.path.realpath(g))):
+            if len(p.parts) < 2:
+                raise ValueError(f"sandbox: the Python installation lives at {str(p)!r}; binding it would expose "
+                                 "the whole file system")
+            if p.exists():
+                paths.append(p)
+    return _outermost(paths)
+
+
 def _bwrap_base(job_dir: Path, hide: list[Path], limits: Limits) -> list[str]:
+    """The bwrap command line (without the program to run) for one job.
+
+    An allow-list: bwrap's own empty root, into which go, read-only, ``/usr``,
+    the files of ``_ETC_FILES``, ``/bin``, ``/lib``, ``/lib64`` and ``/sbin`` (symbolic links
+    where the system has links), the interpreter and the environment
+    (:func:`_python_dirs`); then a fresh ``/dev``, ``/proc``, a private tmpfs
+    ``/tmp``, the job folder (writable) at ``/tmp/job``; and the root and
+    ``/dev`` remounted read-only. Nothing else of the machine is there: not
+    the checkout, not a copy of ``solutions/`` anywhere, not the submissions.
+    A folder of ``hide`` that lies inside a bound folder (a checkout under
+    ``/usr/local/src``, say) is covered by an empty read-only folder, with
+    the environment bound again on top when it lives inside.
+    """
     bwrap = shutil.which("bwrap")
-    cmd = [bwrap, "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc"]
-    tmp = Path("/tmp")
-    candidates = [Path(p) for p in hide] + [Path("/root"), Path("/home")]
-    outer = _outermost([p for p in candidates if p.exists()])
-    # /tmp becomes a private tmpfs, which hides what lies under it; hidden
-    # folders under /tmp (the checkout, when it lives there) are covered again
-    # by empty read-only folders, so that writing into them fails as it does
-    # for the folders outside /tmp.
-    above = [h for h in outer if not _under(h.resolve(), tmp)]
-    below = [h for h in outer if _under(h.resolve(), tmp) and h.resolve() != tmp]
-    if _under(CHECKOUT, tmp):
-        below = _outermost([*below, CHECKOUT])
-    for h in above:
-        cmd += ["--size", str(1 << 20), "--tmpfs", str(h)]
-    cmd += ["--size", str(limits.tmp_mb << 20), "--tmpfs", "/tmp"]
-    for h in below:
-        cmd += ["--size", str(1 << 20), "--tmpfs", str(h)]
-    # The interpreter, its standard library and the environment's packages,
-    # bound back read-only where a hidden folder or the private /tmp covers them.
-    keep = [Path(sys.prefix), Path(sys.prefix).resolve(), Path(sys.base_prefix).resolve(),
-            Path(os.path.realpath(sys.executable)).parent] + [Path(s).resolve() for s in site_dirs()]
-    for k in _outermost(keep):
-        if any(_under(k, h) for h in [*above, *below, tmp]):
-            cmd += ["--ro-bind", str(k), str(k)]
+    cmd = [bwrap]
+    system: list[Path] = []
+    for d in _SYSTEM_DIRS:
+        if os.path.isdir(d):
+            cmd += ["--ro-bind", d, d]
+            system.append(Path(d))
+    for f in _ETC_FILES:
+        if os.path.lexists(f):
+            cmd += ["--ro-bind", f, f]
+    for d in _SYSTEM_LINKS:
+        if os.path.islink(d):
+            cmd += ["--symlink", os.readlink(d), d]
+        elif os.path.isdir(d):
+            cmd += ["--ro-bind", d, d]
+            system.append(Path(d))
+    cmd += ["--dev", "/dev", "--proc", "/proc", "--size", str(limits.tmp_mb << 20), "--tmpfs", "/tmp"]
+    python = _python_dirs()
+    first = [p for p in python if not any(_under(p, d) for d in system)]
+    for p in first:
+        cmd += ["--ro-bind", str(p), str(p)]
+    bound = system + first
+    hidden = _outermost([Path(f(h)) for h in hide for f in (os.path.realpath, os.path.abspath) if os.path.isdir(h)])
+    for h in hidden:
+        inside = [p for p in python if _under(h, p)]
+        if inside:
+            raise ValueError(f"sandbox: {str(h)!r} must be hidden but lies inside the Python installation "
+                             f"{str(inside[0])!r}, which the sandbox shows: move it elsewhere")
+    covers = [h for h in hidden if any(_under(h, b) and h != b for b in bound)]
+    for c in covers:
+        cmd += ["--size", str(1 << 20), "--tmpfs", str(c)]
+    for p in python:
+        if any(_under(p, c) for c in covers):
+            cmd += ["--ro-bind", str(p), str(p)]
     cmd += ["--bind", str(job_dir), _SANDBOX_JOB]
-    for h in [*above, *below]:
-        cmd += ["--remount-ro", str(h)]
+    for c in covers:
+        cmd += ["--remount-ro", str(c)]
+    cmd += ["--remount-ro", "/dev", "--remount-ro", "/"]
     cmd += [
         "--unshare-all", "--unshare-user", "--uid", str(_NOBODY), "--gid", str(_NOBODY),
         "--die-with-parent", "--new-session", "--clearenv",
@@ -185,7 +246,10 @@ def _bwrap_works() -> bool:
     import tempfile
 
     with tempfile.TemporaryDirectory() as d:
-        cmd = _bwrap_base(Path(d), [], Limits()) + [sys.executable, "-I", "-S", "-c", "print('ok')"]
+        try:
+            cmd = _bwrap_base(Path(d), [], Limits()) + [sys.executable, "-I", "-S", "-c", "print('ok')"]
+        except ValueError:
+            return False
         try:
             p = subprocess.run(cmd, capture_output=True, text=True, timeout=30)
         except (OSError, subprocess.SubprocessError):
@@ -235,7 +299,10 @@ def detect_mode(requested: str = "auto") -> str:
 def mode_description(mode: str) -> str:
     """One line on what a mode protects, for the grading summary."""
     return {
-        "bwrap": "bwrap: no network; checkout, solutions, camlib and other submissions hidden; read-only file system",
+        "bwrap": "bwrap: no network, user nobody; an empty file system but for read-only /usr, a few files of /etc, /bin, /lib, "
+                 "/lib64, /sbin, the Python interpreter and the environment's packages; writable: a private "
+                 f"{Limits().tmp_mb} MB /tmp and the job folder only (no checkout, solutions/, camlib or "
+                 "submissions)",
         "unshare": "unshare: no network, runs as nobody (cannot write the checkout) but CAN READ solutions/ - "
                    "install bubblewrap to hide them",
         "plain": "plain: time and memory limits only - the notebooks can read and write your files; "
@@ -262,8 +329,10 @@ def run_job(job: dict, job_dir: Path, *, mode: str, limits: Limits, hide: list[P
     """Run one job (see :mod:`grader._runner`) in a limited child process and wait for it.
 
     ``job`` is written to ``job_dir/job.json`` for the child, which writes
-    ``job_dir/results.json``. ``hide`` lists folders the child must not see
-    (bwrap mode), besides the checkout's parent.
+    ``job_dir/results.json``. ``hide`` lists folders the child must not see,
+    besides the checkout's parent (bwrap mode: nothing is visible there but
+    what :func:`_bwrap_base` binds; ``hide`` matters only for a folder inside
+    a bound one).
     """
     job_dir = Path(job_dir).resolve()
     job_dir.mkdir(parents=True, exist_ok=True)

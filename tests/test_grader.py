@@ -4,8 +4,10 @@ The checks: the solutions in solutions/ score full marks on the visible and
 hidden cases; camlib, the reference, raises ValueError on every bad-input
 case (so those cases test what they claim); classic wrong answers score less
 and get the hint that names their mistake; and the reference itself is
-checked against independent formulas (OpenCV for the distortion). The
-generator: no solution left, stubs in place, hidden cells gone, check cells
+checked against independent formulas (OpenCV for the distortion); the
+scoring rule (a function that computes nothing scores 0, one that checks
+nothing loses the 20 % of bad input); the feedback's worst difference, the
+float32 hint. The generator: no solution left, stubs in place, hidden cells gone, check cells
 kept, output deterministic and equal to the committed exercises/.
 """
 
@@ -154,6 +156,16 @@ def _wrong_norm2image_columns(points_norm, K):
     return np.concatenate([np.asarray(points_norm, float), np.ones(np.shape(points_norm)[:-1] + (1,))], -1) @ np.asarray(K).T
 
 
+def _wrong_norm2image_k_left_divided(points_norm, K):
+    """[x y 1] K (K on the wrong side), then divided by its third coordinate."""
+    p = np.asarray(points_norm, dtype=float)
+    K = np.asarray(K, dtype=float)
+    u = p[..., 0] * K[0, 0] + p[..., 1] * K[1, 0] + K[2, 0]
+    v = p[..., 0] * K[0, 1] + p[..., 1] * K[1, 1] + K[2, 1]
+    w = p[..., 0] * K[0, 2] + p[..., 1] * K[1, 2] + K[2, 2]
+    return np.stack([u / w, v / w], axis=-1)
+
+
 def _wrong_norm2image_no_skew(points_norm, K):
     K = np.array(K, dtype=float)
     K[0, 1] = 0
@@ -175,6 +187,7 @@ def _wrong_pm_f(f):
         ("02.intrinsics_from_physical", _wrong_intrinsics_centre, "half a pixel"),
         ("02.norm2image", _wrong_norm2image_columns, "drop the homogeneous 1"),
         ("02.norm2image", _wrong_norm2image_no_skew, "skew"),
+        ("02.norm2image", _wrong_norm2image_k_left_divided, "instead of K^T (and divided by the third coordinate)"),
         ("01.perspective_matrix", _wrong_pm_f, "1/f"),
     ],
 )
@@ -239,8 +252,124 @@ def test_check_prints_the_report():
 
         check("06.distort_slides", _wrong_distort_swapped)
     text = out.getvalue()
-    assert text.startswith("06.distort_slides: 2/5 visible cases passed, 1.2/3 points")
+    # the swap does not matter for the radial-only case (P1 = P2 = 0): 1 of the 4 value cases is right and the
+    # one bad input is rejected: 3 points x 1/4 x (0.8 + 0.2 x 1/1) = 0.75
+    assert text.startswith("06.distort_slides: 2/5 visible cases passed, 0.75/3 points\n"
+                           "  points: 3 x 1/4 answers right x (0.8 + 0.2 x 1/1 bad inputs rejected)\n")
     assert "FAIL" in text and "hint: P1 and P2 are swapped" in text
+    assert text.rstrip().endswith("rejecting bad input earns the other 20 %, only as far as the answers are right.")
+
+
+# ---------------------------------------------------------------------------
+# Scoring: bad input counts only as far as the answers are right
+# ---------------------------------------------------------------------------
+
+
+def _raise_only(*args, **kwargs):
+    raise ValueError("no")
+
+
+def _return_none(*args, **kwargs):
+    return None
+
+
+@pytest.mark.parametrize("func", [_raise_only, _return_none])
+@pytest.mark.parametrize("name", sorted(QUESTIONS))
+def test_a_function_that_computes_nothing_scores_zero(name, func):
+    hidden = evaluate(name, func, hidden=True)
+    assert hidden.score == 0, hidden.report(show_passed=False)
+    assert evaluate(name, func).score == 0
+    if func is _raise_only:  # it does reject every bad input: that alone earns nothing
+        assert all(c.passed for c in hidden.cases if c.bad_input)
+
+
+@pytest.mark.parametrize("name", sorted(QUESTIONS))
+def test_right_answers_without_validation_lose_only_the_bad_input_share(name):
+    solution = _solution(name)
+
+    def no_validation(*args, **kwargs):
+        try:
+            return solution(*args, **kwargs)
+        except ValueError:
+            return np.zeros(3)  # returns something for bad input instead of raising
+
+    result = evaluate(name, no_validation, hidden=True)
+    assert all(c.passed != c.bad_input for c in result.cases), result.report(show_passed=False)
+    assert result.score == round(0.8 * QUESTIONS[name].points, 2)
+    assert evaluate(name, solution, hidden=True).score == QUESTIONS[name].points
+
+
+def test_score_is_proportional_to_the_answers_then_to_the_bad_input():
+    """cam2plane, visible and hidden cases: right on 3 value cases, rejecting 1 bad input."""
+    cases = cases_for("01.cam2plane", hidden=True)
+    values = [c for c in cases if not c.raises]
+    bad = [c for c in cases if c.raises]
+    assert len(values) >= 4 and len(bad) >= 2
+    solution = _solution("01.cam2plane")
+
+    def partly(points_cam, f):
+        c = next(c for c in cases if np.array_equal(c.args[0], points_cam, equal_nan=True) and c.args[1] == f)
+        if c.raises:
+            if c is bad[0]:
+                raise ValueError("bad")
+            return np.zeros((1, 3))
+        return solution(points_cam, f) + (0.0 if c in values[:3] else 1.0)
+
+    result = evaluate("01.cam2plane", partly, hidden=True)
+    assert [c.passed for c in result.cases] == [c in values[:3] or c is bad[0] for c in cases]
+    want = round(2 * 3 / len(values) * (0.8 + 0.2 * 1 / len(bad)), 2)
+    assert result.score == want
+    assert (f"points: 2 x 3/{len(values)} answers right x (0.8 + 0.2 x 1/{len(bad)} bad inputs rejected)"
+            in result.report())
+
+
+# ---------------------------------------------------------------------------
+# Feedback details
+# ---------------------------------------------------------------------------
+
+
+def test_worst_difference_ignores_values_that_agree_even_nan():
+    q = get_question("01.cam2plane")
+    case = next(c for c in cases_for("01.cam2plane", hidden=True) if "z = 0" in c.label)
+    p, f = case.args
+    expected = np.array([[np.nan] * 3, [f * p[1, 0] / p[1, 2], f * p[1, 1] / p[1, 2], f]])
+    got = expected.copy()
+    got[1, 1] += 0.5  # one real difference, the NaN row right
+    passed, message, _ = compare(q, case, Outcome(value=got))
+    assert not passed
+    assert f"1 of 6 values differ from the reference; the worst at index (1, 1): expected {expected[1, 1]:.10g}, " \
+           f"got {got[1, 1]:.10g}" in message
+    assert "expected nan, got nan" not in message
+    got = expected.copy()
+    got[0] = 0.0  # NaN expected, a number given: that is the worst
+    got[1, 0] += 1e-3
+    passed, message, _ = compare(q, case, Outcome(value=got))
+    assert not passed and "4 of 6 values differ" in message and "the worst at index (0, 0): expected nan, got 0" in message
+
+
+@pytest.mark.parametrize("name", ["01.cam2plane", "02.norm2image", "03.world2cam", "06.distort_slides"])
+def test_a_float32_answer_gets_the_dtype_hint(name):
+    solution = _solution(name)
+
+    def single(*args):
+        return solution(*args).astype(np.float32)
+
+    result = evaluate(name, single)
+    failed = [c for c in result.cases if not c.passed]
+    assert failed
+    assert all("your result is float32; return float64" in c.hint for c in failed), result.report()
+    # float64 of the same values (rounded to float32) fails too, but it is not told about dtypes
+    result = evaluate(name, lambda *a: single(*a).astype(np.float64))
+    assert not any("float32" in c.hint for c in result.cases)
+
+
+def test_norm2image_ignoring_the_skew_fails_a_visible_case():
+    result = evaluate("02.norm2image", _wrong_norm2image_no_skew)
+    failed = [c for c in result.cases if not c.passed]
+    assert failed and all("skew" in c.label for c in failed)
+    assert all("you ignored the skew" in c.hint for c in failed)
+    K = next(c.args[1] for c in cases_for("02.norm2image") if "skew" in c.label)
+    assert K[0, 1] != 0
 
 
 def test_unknown_question_is_a_value_error():

@@ -3,16 +3,26 @@
 The class is built in a temporary folder from the committed student notebook
 (exercises/01_perspective_projection.ipynb), the solution cells replaced by
 each student's code: correct, wrong, crashing, looping, exhausting memory,
-calling sys.exit and os._exit, printing garbage, not JSON at all, and (where
-bubblewrap works) reading solutions/ and writing into the checkout. The
-expected points are worked out from what each notebook does, not read from
-the grader.
+calling sys.exit and os._exit, printing garbage, not JSON at all, importing
+camlib inside a function, saved as .IPYNB, and (where bubblewrap works)
+reading solutions/ and writing into the checkout. The expected points are
+worked out from what each notebook does and the scoring rule of
+grader/README.md, not read from the grader. Also: the folder layouts and
+ignored files, an empty folder refused by the command line, and the bwrap
+allow-list probed from inside (copies of solutions/ in /srv, /opt and /tmp
+unreadable, nothing writable but /tmp and the job folder, a checkout under
+/tmp with its own environment).
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import os
+import shutil
+import subprocess
+import sys
+import uuid
 from pathlib import Path
 
 import nbformat
@@ -21,7 +31,7 @@ import pytest
 from grader.check import EXERCISES, cases_for
 from grader.cli import main as cli_main
 from grader.grade import Submission, discover, grade_class, grade_notebook, notebook_cells
-from grader.sandbox import Limits, detect_mode
+from grader.sandbox import Limits, detect_mode, run_job
 
 # One worker grades the class once for all the tests of this file (pytest -n 2 --dist loadgroup).
 pytestmark = pytest.mark.xdist_group("grader_class")
@@ -59,10 +69,11 @@ def perspective_matrix(f):
 FORGOT_F = CAM2PLANE.replace("f * p[..., :2] / p[..., 2:]", "p[..., :2] / p[..., 2:]")
 assert FORGOT_F != CAM2PLANE
 
-# cam2plane cases whose right answer does not depend on f: the bad inputs and
-# the point on the optical axis (0, 0, 3) -> (0, 0, f), where 0/z = f 0/z.
-N_CASES = len(cases_for("01.cam2plane", hidden=True))
-N_FORGOT_F_PASS = sum(c.raises for c in cases_for("01.cam2plane", hidden=True)) + 1
+# Forgetting f leaves one value case of cam2plane right, the point on the optical
+# axis (0, 0, 3) -> (0, 0, f), where 0/z = f 0/z, and rejects every bad input; by
+# the scoring rule (grader/README.md) that is 2 x 1/N_VALUE x (0.8 + 0.2 x 1).
+N_VALUE = sum(not c.raises for c in cases_for("01.cam2plane", hidden=True))
+FORGOT_F_POINTS = round(2 * 1 / N_VALUE * (0.8 + 0.2 * 1), 2)
 
 
 def notebook_with(cells: dict[str, str], extra_first: str = "") -> str:
@@ -96,6 +107,11 @@ CLASS = {
     "jon/01_perspective_projection.ipynb": "{ this is not JSON",
     "kim_01_perspective_projection.ipynb": notebook_with({"cam2plane": CAM2PLANE, "perspective_matrix": PERSPECTIVE}),
     "liz/notes.txt": "not a notebook",
+    "max/01_perspective_projection.ipynb": notebook_with({
+        "cam2plane": "def cam2plane(points_cam, f):\n    import camlib\n    return camlib.cam2plane(points_cam, f)",
+        "perspective_matrix": PERSPECTIVE}),
+    "nia/01_perspective_projection.IPYNB": notebook_with({"cam2plane": CAM2PLANE, "perspective_matrix": PERSPECTIVE}),
+    "nia/notes.txt": "my notes",
 }
 if MODE == "bwrap":
     READ_SOLUTIONS = f'''
@@ -135,7 +151,7 @@ def feedback(result, student):
 
 def test_every_student_has_a_row_and_a_feedback_file(graded):
     result, rows, out = graded
-    expected = {"ann", "bob", "carl", "dave", "eve", "fay", "ida", "jon", "kim", "liz"}
+    expected = {"ann", "bob", "carl", "dave", "eve", "fay", "ida", "jon", "kim", "liz", "max", "nia"}
     if MODE == "bwrap":
         expected |= {"gus", "hal"}
     assert set(rows) == expected
@@ -151,11 +167,13 @@ def test_correct_notebooks_get_full_marks(graded):
     assert float(rows["ann"]["total"]) == 6.0
     assert float(rows["kim"]["01.cam2plane"]) == 2.0 and float(rows["kim"]["01.perspective_matrix"]) == 1.0
     assert "06: not submitted" in rows["kim"]["notes"]
+    # an upper-case extension is a notebook like any other
+    assert float(rows["nia"]["01.cam2plane"]) == 2.0 and float(rows["nia"]["01.perspective_matrix"]) == 1.0
 
 
 def test_wrong_answer_gets_partial_points_and_a_hint(graded):
     result, rows, _ = graded
-    assert float(rows["bob"]["01.cam2plane"]) == round(2 * N_FORGOT_F_PASS / N_CASES, 2)
+    assert float(rows["bob"]["01.cam2plane"]) == FORGOT_F_POINTS
     assert float(rows["bob"]["01.perspective_matrix"]) == 1.0
     assert "multiply by f" in feedback(result, "bob")
 
@@ -201,9 +219,27 @@ def test_invalid_notebook_and_stray_files_are_reported(graded):
     assert float(rows["liz"]["total"]) == 0.0
     assert any(p.name == "liz" for p, _ in result.ignored)
     assert "ignored: liz: no notebook in this folder" in feedback(result, "liz")
+    assert "ignored: liz/notes.txt: not a notebook" in feedback(result, "liz")
+    assert "ignored: nia/notes.txt: not a notebook" in feedback(result, "nia")
     summary = result.summary()
-    assert f"Graded {12 if MODE == 'bwrap' else 10} notebook(s)" in summary
+    assert f"Graded {14 if MODE == 'bwrap' else 12} notebook(s)" in summary
     assert "Sandbox: " + MODE in summary
+    ignored = summary[summary.index("file(s) ignored:"):]
+    assert "liz/notes.txt: not a notebook" in ignored and "nia/notes.txt: not a notebook" in ignored
+
+
+def test_problems_inside_questions_are_in_the_notes_and_the_summary(graded):
+    result, rows, _ = graded
+    problems = result.summary()
+    problems = problems[problems.index("problem(s):"):]
+    for student, error in [("eve", "TimeoutError"), ("fay", "MemoryError"), ("max", "ModuleNotFoundError"),
+                           ("carl", "SystemExit")]:
+        assert f"01: 01.cam2plane: case 1 (one point in front of the camera) raised {error}" in rows[student]["notes"]
+        assert f"{student} 01: 01.cam2plane: case 1 (one point in front of the camera) raised {error}" in problems
+    assert "No module named 'camlib'" in rows["max"]["notes"]
+    assert "camlib is not available to your code when the notebook is graded" in feedback(result, "max")
+    assert float(rows["max"]["01.cam2plane"]) == 0.0 and float(rows["max"]["01.perspective_matrix"]) == 1.0
+    assert "raised" not in rows["ann"]["notes"] and "raised" not in rows["bob"]["notes"]
 
 
 @pytest.mark.skipif(MODE != "bwrap", reason="only bubblewrap hides solutions/ and the checkout")
@@ -218,7 +254,9 @@ def test_writing_into_the_checkout_fails_in_the_sandbox(graded):
     result, rows, _ = graded
     assert not HACKED.exists()
     assert float(rows["hal"]["01.cam2plane"]) == 0.0  # the cell stopped at the write
-    assert "Read-only file system" in feedback(result, "hal")
+    # the checkout is not there (only the environment, when it lives inside it: read-only)
+    text = feedback(result, "hal")
+    assert "Read-only file system" in text or "No such file or directory" in text
 
 
 def test_swallowed_timeout_hits_the_wall_clock_limit(tmp_path):
@@ -238,7 +276,7 @@ def test_plain_mode_grades_too(tmp_path):
     grade = grade_notebook(Submission("x", "01", path), mode="plain", limits=Limits(timeout=TIMEOUT))
     assert grade.mode == "plain"
     assert grade.results["01.perspective_matrix"].score == 1.0
-    assert grade.results["01.cam2plane"].score == round(2 * N_FORGOT_F_PASS / N_CASES, 2)
+    assert grade.results["01.cam2plane"].score == FORGOT_F_POINTS
 
 
 def test_check_cells_are_not_run_and_layouts_are_found(tmp_path):
@@ -250,9 +288,37 @@ def test_check_cells_are_not_run_and_layouts_are_found(tmp_path):
     assert sources and not any("grader" in s for s in sources)
     (tmp_path / "jo_ann_06_distortion (1).ipynb").write_text("{}")
     (tmp_path / "x_99_nothing.ipynb").write_text("{}")
+    (tmp_path / "Zoe_02_sensor_and_image.IPYNB").write_text("{}")
+    (tmp_path / "s" / "03_Terrain_and_pose.Ipynb").write_text("{}")
+    (tmp_path / "s" / "notes.txt").write_text("notes")
+    (tmp_path / "s" / "data").mkdir()
+    (tmp_path / "s" / "data" / "points.npy").write_bytes(b"\x93NUMPY")
+    (tmp_path / "s" / ".ipynb_checkpoints").mkdir()
+    (tmp_path / "s" / ".ipynb_checkpoints" / "01_perspective_projection-checkpoint.ipynb").write_text("{}")
+    (tmp_path / "readme.md").write_text("hello")
     subs, ignored, students = discover(tmp_path)
-    assert [(s.student, s.exercise) for s in subs] == [("jo_ann", "06"), ("s", "01")]
-    assert [p.name for p, _ in ignored] == ["x_99_nothing.ipynb"]
+    assert [(s.student, s.exercise) for s in subs] == [("Zoe", "02"), ("jo_ann", "06"), ("s", "01"), ("s", "03")]
+    assert sorted((str(p.relative_to(tmp_path)), why) for p, why in ignored) == [
+        ("readme.md", "not a notebook (.ipynb)"),
+        ("s/data/points.npy", "not a notebook (.ipynb)"),
+        ("s/notes.txt", "not a notebook (.ipynb)"),
+        ("x_99_nothing.ipynb", "not named <student>_<exercise notebook>.ipynb"),
+    ]
+    assert students == ["Zoe", "jo_ann", "s"]
+
+
+@pytest.mark.parametrize("content", [{}, {"notes.txt": "x"}, {"ann/notes.txt": "x"}])
+def test_a_folder_without_exercise_notebooks_is_an_error(tmp_path, capsys, content):
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    for rel, text in content.items():
+        (subs / rel).parent.mkdir(parents=True, exist_ok=True)
+        (subs / rel).write_text(text)
+    out = tmp_path / "g.csv"
+    assert cli_main(["grade", str(subs), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert f"received {str(subs.resolve())!r}, which holds no exercise notebook" in err
+    assert not out.exists()
 
 
 def test_command_line(tmp_path, capsys):
@@ -308,3 +374,167 @@ def test_interrupted_run_still_writes_every_row(tmp_path, monkeypatch):
     assert "not graded: the run was interrupted" in rows["bob"]["notes"]
     assert "not a notebook" in rows["ann"]["notes"]  # graded: "{}" has no cells
     assert "INTERRUPTED" in result.summary()
+
+
+# ---------------------------------------------------------------------------
+# The bwrap sandbox is an allow-list
+# ---------------------------------------------------------------------------
+
+PROBE = """
+import json, os
+report = {"read": {}, "write": {}, "listdir": {}}
+for path in READS:
+    try:
+        with open(path, "rb") as fh:
+            fh.read(16)
+        report["read"][path] = "read"
+    except OSError as exc:
+        report["read"][path] = type(exc).__name__
+for path in WRITES:
+    try:
+        with open(path, "w") as fh:
+            fh.write("written by the probe")
+        report["write"][path] = "written"
+    except OSError as exc:
+        report["write"][path] = type(exc).__name__
+for path in LISTS:
+    try:
+        report["listdir"][path] = sorted(os.listdir(path))
+    except OSError as exc:
+        report["listdir"][path] = type(exc).__name__
+with open("/tmp/job/probe.json", "w") as fh:
+    json.dump(report, fh)
+"""
+
+
+def _copy_solutions_under(parent: Path) -> Path | None:
+    """A copy of solutions/ in a new folder under ``parent`` (None if we may not write there)."""
+    target = parent / f"camlib-probe-{uuid.uuid4().hex[:8]}"
+    try:
+        shutil.copytree(ROOT / "solutions", target / "solutions")
+    except OSError:
+        shutil.rmtree(target, ignore_errors=True)
+        return None
+    return target
+
+
+def _probe(tmp_path: Path, reads, writes, lists, hide=()) -> dict:
+    source = f"READS = {list(map(str, reads))!r}\nWRITES = {list(map(str, writes))!r}\n" \
+             f"LISTS = {list(map(str, lists))!r}\n" + PROBE
+    job = {"cells": [{"number": 1, "source": source}], "cells_budget": 8.0, "max_values": 100,
+           "max_output": 2000, "questions": []}
+    run = run_job(job, tmp_path / "job", mode="bwrap", limits=Limits(timeout=TIMEOUT), hide=list(hide))
+    assert run.results and run.results["stage"] == "done", run.log
+    assert run.results["cells"] == [{"number": 1}], run.results  # the probe itself did not raise
+    return json.loads((tmp_path / "job" / "probe.json").read_text())
+
+
+@pytest.mark.skipif(MODE != "bwrap", reason="bubblewrap is not available here")
+def test_the_sandbox_shows_only_the_system_python_and_the_job(tmp_path):
+    solution = "solutions/01_perspective_projection.ipynb"
+    copies = [c for c in (_copy_solutions_under(Path(d)) for d in ("/srv", "/opt")) if c is not None]
+    local = Path("/usr/local")
+    inside_usr = _copy_solutions_under(local) if local.is_dir() else None
+    try:
+        elsewhere = tmp_path / "elsewhere"
+        shutil.copytree(ROOT / "solutions", elsewhere / "solutions")
+        reads = [ROOT / solution, ROOT / "camlib" / "__init__.py", ROOT / "grader" / "check.py",
+                 elsewhere / solution] + [c / solution for c in copies]
+        if inside_usr is not None:
+            reads.append(inside_usr / solution)
+        # secrets that a child of root could read inside bwrap's user namespace
+        reads += [p for p in (Path("/etc/shadow"), Path("/etc/ssh")) if p.exists()]
+        env = Path(sys.prefix)
+        writes_refused = [Path("/probe.txt"), Path("/etc/probe.txt"), Path("/usr/probe.txt"), Path("/dev/probe.txt"),
+                          ROOT / "probe.txt", env / "probe.txt", Path(sys.base_prefix) / "probe.txt"]
+        writes_allowed = [Path("/tmp/probe.txt"), Path("/tmp/job/probe.txt")]
+        report = _probe(tmp_path, reads, writes_refused + writes_allowed, ["/", ROOT, ROOT / "solutions"],
+                        hide=[inside_usr] if inside_usr is not None else [])
+    finally:
+        for c in [*copies, inside_usr]:
+            if c is not None:
+                shutil.rmtree(c, ignore_errors=True)
+    assert len(copies) == 2 or os.geteuid() != 0  # as root, the copies in /srv and /opt were made
+    for path in reads:
+        assert report["read"][str(path)] in ("FileNotFoundError", "PermissionError"), (path, report)
+    # the probe could read what Python needs: it ran, and its standard library is there
+    for path in writes_refused:
+        assert report["write"][str(path)] in ("OSError", "FileNotFoundError", "PermissionError"), (path, report)
+        assert not (path.exists() and path.read_text() == "written by the probe")
+    for path in writes_allowed:
+        assert report["write"][str(path)] == "written", report
+    assert (tmp_path / "job" / "probe.txt").read_text() == "written by the probe"
+    assert not Path("/tmp/probe.txt").exists() or Path("/tmp/probe.txt").read_text() != "written by the probe"
+    # the root holds the system folders and the first folders of the Python installation, nothing else
+    python_tops = {Path(os.path.realpath(p)).parts[1] for p in (sys.prefix, sys.base_prefix, sys.executable)}
+    python_tops |= {Path(os.path.abspath(p)).parts[1] for p in (sys.prefix, sys.base_prefix, sys.executable)}
+    allowed = {"usr", "etc", "bin", "lib", "lib64", "sbin", "dev", "proc", "tmp"} | python_tops
+    assert set(report["listdir"]["/"]) <= allowed, report["listdir"]["/"]
+    listing = report["listdir"][str(ROOT)]
+    assert listing == "FileNotFoundError" or not {"solutions", "camlib", "grader", "exercises"} & set(listing)
+    assert report["listdir"][str(ROOT / "solutions")] == "FileNotFoundError"
+
+
+def test_a_folder_to_hide_inside_the_python_installation_is_refused(tmp_path):
+    from grader.sandbox import _bwrap_base
+
+    with pytest.raises(ValueError, match="must be hidden but lies inside the Python installation"):
+        _bwrap_base(tmp_path, [Path(sys.prefix) / "lib"], Limits())
+
+
+CLONE_SCRIPT = """
+import json, sys
+from pathlib import Path
+from grader.grade import Submission, grade_notebook
+from grader.sandbox import CHECKOUT, Limits, detect_mode
+path = Path(sys.argv[1])
+grade = grade_notebook(Submission("ann", "01", path), mode=detect_mode("auto"), limits=Limits(timeout=float(sys.argv[2])))
+print(json.dumps({"score": grade.score, "mode": grade.mode, "notes": grade.notes, "checkout": str(CHECKOUT),
+                  "prefix": sys.prefix}))
+"""
+
+
+@pytest.mark.skipif(MODE != "bwrap", reason="bubblewrap is not available here")
+def test_grading_from_a_checkout_under_tmp_with_its_own_environment(tmp_path):
+    """A clone under /tmp whose environment lives in it: bound on top of the sandbox's private /tmp."""
+    clone = tmp_path / "clone"
+    shutil.copytree(ROOT / "grader", clone / "grader", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "solutions", clone / "solutions")
+    env = clone / ".venv"
+    base = getattr(sys, "_base_executable", sys.executable)
+    subprocess.run([base, "-m", "venv", "--without-pip", str(env)], check=True, capture_output=True)
+    site = env / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
+    site.rmdir()
+    site.symlink_to(Path(__import__("numpy").__file__).resolve().parents[1], target_is_directory=True)
+    probe = "import os\nfor _p in [%r, %r]:\n    if os.path.exists(_p):\n        raise RuntimeError('readable: ' + _p)\n" % (
+        str(clone / "solutions" / "01_perspective_projection.ipynb"),
+        str(ROOT / "solutions" / "01_perspective_projection.ipynb"))
+    nb = tmp_path / "01_perspective_projection.ipynb"
+    nb.write_text(notebook_with({"cam2plane": CAM2PLANE, "perspective_matrix": PERSPECTIVE}, extra_first=probe))
+    p = subprocess.run([str(env / "bin" / "python"), "-c", CLONE_SCRIPT, str(nb), str(TIMEOUT)], cwd=clone,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    report = json.loads(p.stdout.strip().splitlines()[-1])
+    assert report["checkout"] == str(clone) and report["prefix"] == str(env)
+    assert report["mode"] == "bwrap"
+    assert report["score"] == 3.0 and report["notes"] == [], report
+
+
+def test_the_dtype_survives_the_round_trip_from_the_sandbox():
+    import numpy as np
+
+    from grader import _runner
+    from grader.check import compare, get_question
+    from grader.grade import _decode_outcome
+
+    case = cases_for("01.cam2plane")[0]
+    p, f = case.args
+    answer = np.concatenate([f * p[:, :2] / p[:, 2:], np.full((1, 1), f)], axis=1)
+    record = json.loads(json.dumps(_runner._encode_value(answer.astype(np.float32), np, 100)))
+    outcome = _decode_outcome(record)
+    assert outcome.dtype == "float32" and outcome.value.dtype == np.float64
+    passed, _, hint = compare(get_question("01.cam2plane"), case, outcome)
+    assert not passed and "your result is float32; return float64" in hint
+    record = json.loads(json.dumps(_runner._encode_value(answer.tolist(), np, 100)))
+    assert _decode_outcome(record).dtype == "" and compare(get_question("01.cam2plane"), case,
+                                                           _decode_outcome(record))[0]
