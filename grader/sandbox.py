@@ -201,6 +201,11 @@ def _bwrap_base(job_dir: Path, hide: list[Path], limits: Limits) -> list[str]:
             raise ValueError(f"sandbox: {str(h)!r} must be hidden but lies inside the Python installation "
                              f"{str(inside[0])!r}, which the sandbox shows: move it elsewhere")
     covers = [h for h in hidden if any(_under(h, b) and h != b for b in bound)]
+    # A checkout (or another hidden folder) under /tmp: binding its environment
+    # creates its folder inside the private, writable /tmp; cover it read-only
+    # too, so that writing into the checkout's path fails there as elsewhere.
+    tmp = Path("/tmp")
+    covers = _outermost(covers + [h for h in [*hidden, CHECKOUT] if _under(h, tmp) and h != tmp])
     for c in covers:
         cmd += ["--size", str(1 << 20), "--tmpfs", str(c)]
     for p in python:
