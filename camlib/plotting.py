@@ -175,7 +175,7 @@ def terrain_and_camera(R=None, t=None, *, length: float = 1.0, ax=None):
     matplotlib.figure.Figure
     """
     if R is None and t is None:
-        R, t = look_at(centre=(3.0, -4.0, 2.5), target=(0.0, 0.0, 0.0))
+        R, t = look_at(centre=(4.0, 3.0, 2.5), target=(0.0, 0.0, 0.0))
     elif R is None or t is None:
         raise ValueError("R, t: received only one of them, expected both or neither")
     R = as_matrix(R, (3, 3), "R")
