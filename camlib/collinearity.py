@@ -26,8 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from camlib._validate import as_points, as_positive, as_rotation, as_vector
-from camlib.perspective import _behind_mask, _check_behind
+from camlib._validate import _behind_mask, _check_behind, as_points, as_positive, as_rotation, as_vector
 
 __all__ = ["collinearity"]
 

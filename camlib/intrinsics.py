@@ -25,10 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from camlib._validate import as_intrinsics, as_points, as_positive, as_vector
-from camlib.homogeneous import euclidean2homogeneous, homogeneous2euclidean
-from camlib.perspective import _behind_mask, _check_behind, cam2norm, normalised_projection_matrix
-from camlib.sensor import _as_size
+from camlib._validate import _as_size, as_intrinsics, as_points, as_positive, as_vector
+from camlib.perspective import _apply_homogeneous, cam2norm, normalised_projection_matrix
 
 __all__ = [
     "sensor2image",
@@ -494,14 +492,4 @@ def cam2image_homogeneous(points_cam, K, *, behind: str = "nan") -> np.ndarray:
     >>> cam2image_homogeneous([[0.1, -0.05, 2.0]], K)
     array([[360., 220.]])
     """
-    M = intrinsics_3x4(K) @ normalised_projection_matrix()
-    _check_behind(behind)
-    p = as_points(points_cam, 3, "points_cam")
-    mask = _behind_mask(p[..., 2], behind)
-    h = euclidean2homogeneous(p) @ M.T
-    if mask is not None:
-        h[mask] = 1.0  # placeholder, replaced by NaN below
-    out = homogeneous2euclidean(h)
-    if mask is not None:
-        out[mask] = np.nan
-    return out
+    return _apply_homogeneous(intrinsics_3x4(K) @ normalised_projection_matrix(), points_cam, behind)

@@ -213,11 +213,20 @@ def cam2plane_homogeneous(points_cam, f, *, behind: str = "nan") -> np.ndarray:
     >>> cam2plane_homogeneous([[0.2, -0.1, 2.0]], 0.01)
     array([[ 0.001 , -0.0005,  0.01  ]])
     """
-    P = perspective_matrix(f)
+    return _apply_homogeneous(perspective_matrix(f), points_cam, behind)
+
+
+def _apply_homogeneous(M: np.ndarray, points_cam, behind: str) -> np.ndarray:
+    """``alpha y = M [x_c y_c z_c 1]^T`` for camera-frame points, as Euclidean rows.
+
+    The slides' way of projecting: homogeneous coordinates, a matrix, the
+    division by the last coordinate. Points with ``z_c <= 0`` give NaN rows
+    (or the ValueError of ``behind="raise"``).
+    """
     _check_behind(behind)
     p = as_points(points_cam, 3, "points_cam")
     mask = _behind_mask(p[..., 2], behind)
-    h = euclidean2homogeneous(p) @ P.T  # rows: (P X)^T = X^T P^T
+    h = euclidean2homogeneous(p) @ M.T  # rows: (M X)^T = X^T M^T
     if mask is not None:
         h[mask] = 1.0  # placeholder, replaced by NaN below
     out = homogeneous2euclidean(h)
