@@ -8,7 +8,10 @@ with OpenCV and compares both with the known ideal points. The target (issue
 of ``cv2.undistortPoints`` with its defaults (which leaves about 0.3 px of
 error on this lens), quiet and with ``--busy 1`` or ``--busy 2``. OpenCV
 iterated to convergence (a ``criteria`` with EPS) is printed for comparison,
-off target.
+off target, and so is camlib with its compiled kernel turned off
+(``CAMLIB_JIT=0``: the numpy passes alone). The first call's time (numba's
+import and the compilation, or the load of the cached machine code) is
+printed apart; it is not in the medians.
 
 The lens (OpenCV's order k1, k2, p1, p2, k3): k1 = -0.35 (strong barrel),
 k2 = 0.08, p1 = 0.001, p2 = -0.0005, k3 = -0.01; K has f = 540 px and the
@@ -32,7 +35,9 @@ Exit status: 1 with ``--strict`` if a target is missed, else 0.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import cv2  # noqa: E402
 
 import camlib  # noqa: E402
+from camlib import _undistort_kernel  # noqa: E402
 from _common import add_load_arguments, best, busy, load_line, median, print_environment, timings, verdict  # noqa: E402
 
 TARGET_ERROR_PX = 1e-6
@@ -96,18 +102,34 @@ def main(argv=None) -> int:
     def run_camlib():
         return camlib.undistort_points(pixels, K, DIST)
 
+    def run_camlib_numpy():
+        # the same call with the compiled kernel turned off (CAMLIB_JIT=0): camlib's numpy passes
+        os.environ[_undistort_kernel.ENV] = "0"
+        try:
+            return camlib.undistort_points(pixels, K, DIST)
+        finally:
+            del os.environ[_undistort_kernel.ENV]
+
     def run_cv2():
         return cv2.undistortPoints(pixels_cv, K, DIST)
 
     def run_cv2_converged():
         return cv2.undistortPoints(pixels_cv, K, DIST, criteria=CV_CONVERGED)
 
+    t0 = time.perf_counter()
     ours = run_camlib()
+    first = time.perf_counter() - t0
+    kernel = _undistort_kernel.compiled() is not None and args.n >= _undistort_kernel.MIN_POINTS
+    print(
+        f"camlib's passes: {'compiled (numba)' if kernel else 'numpy'}; its first call in this process "
+        f"took {first:.3f} s (numba's import and the compilation or the load of its cached code)"
+    )
+    ours_numpy = run_camlib_numpy()
     theirs = run_cv2().reshape(-1, 2)
     converged = run_cv2_converged().reshape(-1, 2)
     with busy(args.busy):
         print(load_line(args.busy))
-        ts = timings([run_camlib, run_cv2, run_cv2_converged], args.repeats)
+        ts = timings([run_camlib, run_cv2, run_cv2_converged, run_camlib_numpy], args.repeats)
         print(load_line(args.busy))
     t_cv = median(ts[1])
     b_cv = best(ts[1])
@@ -116,6 +138,7 @@ def main(argv=None) -> int:
         ("camlib.undistort_points", ts[0], ours),
         ("cv2.undistortPoints (defaults: 5 iterations)", ts[1], theirs),
         ("cv2.undistortPoints (EPS 1e-12, <= 100 it.)", ts[2], converged),
+        ("camlib, numpy passes only (CAMLIB_JIT=0)", ts[3], ours_numpy),
     ]
     print(f"{'':<46} {'median (ms)':>11} {'/ cv2':>6} {'best (ms)':>9} {'/ cv2':>6} "
           f"{'max error (px)':>15} {'reprojection (px)':>18}")

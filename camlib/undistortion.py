@@ -106,6 +106,7 @@ from camlib._validate import (
     as_points,
     as_positive,
 )
+from camlib import _undistort_kernel
 from camlib.distortion import _coefficients, _distort_xy
 
 __all__ = ["undistort", "undistort_points", "undistort_image"]
@@ -613,7 +614,7 @@ def _fit_range(rd2_max: float) -> float:
     return float(2.0 ** (np.ceil(8.0 * np.log2(max(rd2_max, 2.0**-16))) / 8.0))
 
 
-def _undistort_xy(xd, yd, dist, tol=DEFAULT_TOL, max_iter=DEFAULT_MAX_ITER, X=None, Y=None, W=None):
+def _undistort_xy(xd, yd, dist, tol=DEFAULT_TOL, max_iter=DEFAULT_MAX_ITER, X=None, Y=None, W=None, out=None):
     """Undistort 1-D float64 arrays (any strides); unchecked: the fast path, else :func:`_undistort_xy_general`.
 
     Same arguments and results as :func:`_undistort_xy_general`; ``W``, if
@@ -650,31 +651,70 @@ def _undistort_xy(xd, yd, dist, tol=DEFAULT_TOL, max_iter=DEFAULT_MAX_ITER, X=No
     fits = _radial_inverse_power(c, T) if T == T else None
     if fits is None:
         return _undistort_xy_general(xd, yd, dist, tol, max_iter, X, Y)
-    with np.errstate(all="ignore"):
-        x, y, fx, fy, r2 = _fast_passes(c, *fits, W)
-    F = W[8:10]
+    dom = _domain(tuple(float(v) for v in dist))
     X = np.empty(n) if X is None else X
     Y = np.empty(n) if Y is None else Y
-    np.copyto(X, x)
-    np.copyto(Y, y)
-    dom = _domain(tuple(float(v) for v in dist))
-    # Two reductions decide for all points at once (NaN fails both comparisons).
-    if float(F.max()) <= tol and -float(F.min()) <= tol and float(r2.max()) < dom.r_inner * dom.r_inner:
+    kernel = _undistort_kernel.compiled() if n >= _undistort_kernel.MIN_POINTS else None
+    if kernel is not None:
+        # The same passes, compiled (camlib._undistort_kernel): they vouch for a point
+        # only inside r_inner; the others are checked below as the numpy passes' are.
+        direct = out is not None and out.shape == (n, 2) and out.flags.c_contiguous
+        buf = out if direct else np.empty((n, 2))
+        ok = np.empty(n, dtype=bool)
+        kernel(W[2], W[3], c[0], c[1], c[2], c[3], c[4], _padded(fits[0], 7), tol,
+               dom.r_inner * dom.r_inner, buf.reshape(-1), ok)
+        if not direct:
+            np.copyto(X, buf[:, 0])
+            np.copyto(Y, buf[:, 1])
+        if ok.all():
+            return X, Y, None, None
+    else:
+        with np.errstate(all="ignore"):
+            x, y, fx, fy, r2 = _fast_passes(c, *fits, W)
+        F = W[8:10]
+        np.copyto(X, x)
+        np.copyto(Y, y)
+        # Two reductions decide for all points at once (NaN fails both comparisons).
+        if float(F.max()) <= tol and -float(F.min()) <= tol and float(r2.max()) < dom.r_inner * dom.r_inner:
+            return X, Y, None, None
+        np.abs(F, out=F)
+        ok = np.maximum(F[0], F[1]) <= tol
+        ok &= r2 < dom.r_inner * dom.r_inner
+    return _finish_fast(np.flatnonzero(~ok), xd, yd, dist, c, dom, tol, max_iter, X, Y)
+
+
+def _padded(coefs, size: int) -> np.ndarray:
+    """Polynomial coefficients (highest first) with leading zeros up to ``size`` (the same polynomial)."""
+    a = np.zeros(size)
+    a[size - len(coefs):] = coefs
+    return a
+
+
+def _finish_fast(j, xd, yd, dist, c, dom, tol, max_iter, X, Y):
+    """Decide for the points ``j`` that the fast passes left undecided, and solve again those that fail.
+
+    ``X, Y`` hold the passes' result for every point. A point of ``j`` is
+    accepted by the general path's rule (residual within ``tol``, in the
+    invertible region by the exact fold radius of its direction). A few
+    points short of the tolerance (the chord step's error is the product of
+    the start's and of Newton's) get one more Newton step from where they are;
+    what is left goes through :func:`_undistort_xy_general` from the distorted
+    positions. Returns ``(X, Y, status, residual)`` as :func:`_undistort_xy`.
+    """
+    n = xd.shape[0]
+    k = j.size
+    xj, yj, xdj, ydj = X[j], Y[j], xd[j], yd[j]
+    Wj = np.empty((_N_TMP, k))
+    with np.errstate(all="ignore"):
+        fxj, fyj, _ = _residual(Wj, k, xj, yj, xdj, ydj, c)
+        rj = np.maximum(np.abs(fxj), np.abs(fyj))
+    okj = rj <= tol
+    okj[okj] = _in_domain(xj[okj], yj[okj], dom, c)
+    j, xj, yj, xdj, ydj = j[~okj], xj[~okj], yj[~okj], xdj[~okj], ydj[~okj]
+    if not j.size:
         return X, Y, None, None
-    np.abs(F, out=F)
-    res = np.maximum(F[0], F[1])
-    ok = res <= tol
-    ok[ok] = _in_domain(x[ok], y[ok], dom, c)
-    if ok.all():
-        return X, Y, None, None
-    j = np.flatnonzero(~ok)
     if j.size * 8 <= n and max_iter >= 3:
-        # A few points short of the tolerance (the chord step's error is the
-        # product of the start's and of Newton's): one more Newton step from
-        # where they are, on them alone; the general path takes what is left.
         k = j.size
-        xj, yj, xdj, ydj = x[j], y[j], xd[j], yd[j]
-        Wj = np.empty((_N_TMP, k))
         with np.errstate(all="ignore"):
             _, _, dx, dy, _, _ = _newton_increment(Wj, k, xj, yj, xdj, ydj, c)
             xj -= dx
@@ -683,10 +723,8 @@ def _undistort_xy(xd, yd, dist, tol=DEFAULT_TOL, max_iter=DEFAULT_MAX_ITER, X=No
             rj = np.maximum(np.abs(fxj), np.abs(fyj))
         okj = rj <= tol
         okj[okj] = _in_domain(xj[okj], yj[okj], dom, c)
-        jj = j[okj]
-        X[jj] = xj[okj]
-        Y[jj] = yj[okj]
-        res[jj] = rj[okj]
+        X[j[okj]] = xj[okj]
+        Y[j[okj]] = yj[okj]
         j = j[~okj]
         if not j.size:
             return X, Y, None, None
@@ -697,6 +735,7 @@ def _undistort_xy(xd, yd, dist, tol=DEFAULT_TOL, max_iter=DEFAULT_MAX_ITER, X=No
         return X, Y, None, None
     status = np.full(n, _OK, dtype=np.int8)
     status[j] = sj
+    res = np.zeros(n)
     res[j] = rj
     return X, Y, status, res
 
@@ -1321,7 +1360,7 @@ def _undistort_columns(xd, yd, shape, d, tol, max_iter, on_failure, what, W=None
     """
     out = np.empty(shape)
     flat = out.reshape(-1, 2)
-    x, y, status, resid = _undistort_xy(xd, yd, d, tol, max_iter, flat[:, 0], flat[:, 1], W)
+    x, y, status, resid = _undistort_xy(xd, yd, d, tol, max_iter, flat[:, 0], flat[:, 1], W, flat)
     if status is not None:
         if on_failure == "raise":
             raise ConvergenceError(

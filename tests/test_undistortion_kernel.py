@@ -1,0 +1,218 @@
+"""The compiled fast passes of camlib.undistortion (camlib._undistort_kernel).
+
+Where numba is installed, ``_undistort_xy`` runs the fixed passes as one
+compiled loop for inputs of at least ``MIN_POINTS`` points, and checks the
+points the kernel does not vouch for as it checks the numpy passes' (residual
+within ``tol``, in the invertible region). These tests check that the
+compiled code is the plain-Python code to the last bit, that it is the kernel
+that answers on ordinary lenses (a broken kernel would be hidden by the
+fallbacks otherwise), that it gives the numpy path's answer, that what it
+leaves reaches the fallbacks, and that without numba, with ``CAMLIB_JIT=0``,
+or when compiling fails, camlib says so or falls back and gives the same
+result.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from camlib import _undistort_kernel as UK
+from camlib import distort, undistort, undistort_points
+from camlib import undistortion as U
+from camlib.distortion import _coefficients
+from test_undistortion_fast import K, LENSES, STRONG
+
+N = UK.MIN_POINTS + 904  # enough points for the kernel (5000)
+
+
+def _ideal(rng, n=N, half=0.59):
+    return rng.uniform([-half, -0.75 * half], [half, 0.75 * half], (n, 2))
+
+
+def _kernel_args(xd_yd, dist, tol=1e-14):
+    c = _coefficients(dist)
+    T = U._fit_range(float(np.max(np.sum(xd_yd**2, axis=1))))
+    hs, _ = U._radial_inverse_power(c, T)
+    dom = U._domain(tuple(float(v) for v in dist))
+    n = xd_yd.shape[0]
+    return (
+        np.ascontiguousarray(xd_yd[:, 0]), np.ascontiguousarray(xd_yd[:, 1]),
+        c[0], c[1], c[2], c[3], c[4], U._padded(hs, 7), tol, dom.r_inner**2,
+        np.full(2 * n, np.nan), np.zeros(n, dtype=bool),
+    )
+
+
+@pytest.fixture
+def kernel():
+    k = UK.compiled()
+    assert k is not None, "numba is in the lock: the compiled kernel must be available in make env"
+    return k
+
+
+@pytest.fixture
+def spy(monkeypatch):
+    """Count the calls of the compiled kernel, of the numpy passes and of the general path."""
+    calls = {"kernel": 0, "numpy": 0, "general": 0}
+    compiled = UK.compiled
+
+    def counted_compiled():
+        k = compiled()
+        if k is None:
+            return None
+
+        def run(*args):
+            calls["kernel"] += 1
+            return k(*args)
+
+        return run
+
+    def wrap(name, key):
+        original = getattr(U, name)
+
+        def wrapped(*args, **kwargs):
+            calls[key] += 1
+            return original(*args, **kwargs)
+
+        monkeypatch.setattr(U, name, wrapped)
+
+    monkeypatch.setattr(UK, "compiled", counted_compiled)
+    wrap("_fast_passes", "numpy")
+    wrap("_undistort_xy_general", "general")
+    return calls
+
+
+def test_the_compiled_kernel_is_the_python_code_to_the_last_bit(rng, kernel):
+    # numba compiles without fastmath: every operation rounds as in Python.
+    xd_yd = distort(_ideal(rng, 300), STRONG)
+    py_args = _kernel_args(xd_yd, STRONG)
+    jit_args = _kernel_args(xd_yd, STRONG)
+    UK.fast_passes(*py_args)
+    kernel(*jit_args)
+    np.testing.assert_array_equal(jit_args[-2], py_args[-2])
+    np.testing.assert_array_equal(jit_args[-1], py_args[-1])
+    assert py_args[-1].all()
+
+
+@pytest.mark.parametrize("dist, half", LENSES, ids=["strong", "mild", "pincushion", "tangential"])
+def test_the_kernel_answers_alone_and_agrees_with_the_numpy_passes(rng, spy, monkeypatch, dist, half):
+    truth = _ideal(rng, half=half)
+    xd_yd = distort(truth, dist)
+    ours = undistort(xd_yd, dist)
+    assert spy == {"kernel": 1, "numpy": 0, "general": 0}, "the kernel did not answer alone"
+    np.testing.assert_allclose(ours, truth, rtol=0, atol=1e-13)
+    assert np.max(np.abs(distort(ours, dist) - xd_yd)) <= 1e-14
+    monkeypatch.setenv(UK.ENV, "0")
+    numpy_only = undistort(xd_yd, dist)
+    assert spy["numpy"] == 1 and spy["kernel"] == 1
+    np.testing.assert_allclose(ours, numpy_only, rtol=0, atol=1e-13)
+
+
+def test_undistort_points_with_the_kernel_writes_its_output_in_place(rng, spy):
+    truth = _ideal(rng)
+    pixels = distort(truth, STRONG) * [K[0, 0], K[1, 1]] + K[:2, 2]
+    ours = undistort_points(pixels.reshape(2, -1, 2), K, STRONG)
+    assert spy["kernel"] == 1 and spy["general"] == 0
+    assert ours.shape == (2, N // 2, 2)
+    np.testing.assert_allclose(ours.reshape(-1, 2), truth, rtol=0, atol=1e-13)
+
+
+def test_fewer_points_than_min_points_use_numpy(rng, spy):
+    xd_yd = distort(_ideal(rng, UK.MIN_POINTS - 1), STRONG)
+    undistort(xd_yd, STRONG)
+    assert spy == {"kernel": 0, "numpy": 1, "general": 0}
+    undistort(distort(_ideal(rng, UK.MIN_POINTS), STRONG), STRONG)
+    assert spy["kernel"] == 1
+
+
+def test_points_the_kernel_does_not_vouch_for_are_checked_and_accepted(rng, kernel, monkeypatch):
+    # The kernel vouches only inside r_inner. Run with r_inner = 0 it vouches for
+    # no point: each is then checked by the residual and the exact fold of its
+    # direction, and accepted there without the general path.
+    calls = {"general": 0}
+    original = U._undistort_xy_general
+
+    def general(*args, **kwargs):
+        calls["general"] += 1
+        return original(*args, **kwargs)
+
+    def vouch_for_nothing(*args):
+        args = list(args)
+        args[9] = 0.0
+        kernel(*args)
+        assert not args[-1].any()
+
+    monkeypatch.setattr(UK, "compiled", lambda: vouch_for_nothing)
+    monkeypatch.setattr(U, "_undistort_xy_general", general)
+    truth = _ideal(rng)
+    xd_yd = distort(truth, STRONG)
+    ours = undistort(xd_yd, STRONG)
+    assert calls["general"] == 0
+    np.testing.assert_allclose(ours, truth, rtol=0, atol=1e-13)
+    assert np.max(np.abs(distort(ours, STRONG) - xd_yd)) <= 1e-14
+
+
+def test_points_the_kernel_cannot_finish_reach_the_fallbacks(rng, kernel, spy):
+    # A tolerance below what two steps reach for some points: one more Newton
+    # step or the general path takes them; the answer is the same.
+    truth = _ideal(rng)
+    xd_yd = distort(truth, STRONG)
+    args = _kernel_args(xd_yd, STRONG, tol=1e-16)
+    kernel(*args)
+    assert not args[-1].all()
+    ours = undistort(xd_yd, STRONG, tol=1e-16, on_failure="nan")
+    assert spy["kernel"] == 1
+    ok = ~np.isnan(ours[:, 0])
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(ours[ok], truth[ok], rtol=0, atol=1e-13)
+
+
+def test_the_kernel_does_not_vouch_for_non_finite_results(rng, kernel):
+    # The public functions refuse non-finite input; the kernel's own rule is
+    # that a NaN fails every comparison.
+    xd_yd = distort(_ideal(rng, 50), STRONG)
+    args = _kernel_args(xd_yd, STRONG)
+    args[0][17] = np.nan
+    args[1][23] = np.inf
+    kernel(*args)
+    assert np.flatnonzero(~args[-1]).tolist() == [17, 23]
+
+
+def test_without_numba_camlib_falls_back_to_numpy_silently(rng, monkeypatch, recwarn):
+    monkeypatch.setattr(UK, "_state", {})
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba raises ImportError
+    assert UK.compiled() is None
+    calls = []
+    original = U._fast_passes
+    monkeypatch.setattr(U, "_fast_passes", lambda *a: calls.append(1) or original(*a))
+    truth = _ideal(rng)
+    xd_yd = distort(truth, STRONG)
+    np.testing.assert_allclose(undistort(xd_yd, STRONG), truth, rtol=0, atol=1e-13)
+    assert calls == [1]
+    assert not recwarn.list
+
+
+def test_camlib_jit_0_turns_the_kernel_off(monkeypatch):
+    monkeypatch.setenv(UK.ENV, "0")
+    assert UK.compiled() is None
+    monkeypatch.setenv(UK.ENV, "1")
+    assert UK.compiled() is not None
+
+
+def test_a_kernel_that_fails_to_compile_warns_once_and_numpy_answers(rng, monkeypatch):
+    monkeypatch.setattr(UK, "_state", {})
+    monkeypatch.setattr(UK, "_SIGNATURE", "void(f8[::1], not_a_type)")
+    with pytest.warns(RuntimeWarning, match="failed to compile with numba"):
+        assert UK.compiled() is None
+    assert UK.compiled() is None  # decided once: no second warning (pytest's filter makes one an error)
+    xd_yd = distort(_ideal(rng), STRONG)
+    assert np.max(np.abs(distort(undistort(xd_yd, STRONG), STRONG) - xd_yd)) <= 1e-14
+
+
+def test_importing_camlib_does_not_import_numba():
+    code = "import sys, camlib; camlib.undistort_points([[1.0, 2.0]], [[9, 0, 1], [0, 9, 1], [0, 0, 1]], [0.1, 0, 0, 0]); print('numba' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
