@@ -86,6 +86,16 @@ region); the others get one more Newton step, then the general iteration
 above. On the benchmark's lens (k1 = -0.35, ``bench/bench_undistort.py``)
 that takes every point from 66 px of distortion to a residual below 1e-14,
 about 1e-11 px, with no fallback.
+
+Those passes are about 116 numpy calls, each moving arrays of the input's size
+through the caches. Where numba is installed, inputs of at least
+:data:`camlib._undistort_kernel.MIN_POINTS` points run them instead as one
+compiled loop over the points (:mod:`camlib._undistort_kernel`, the same
+sequence, with the exact square of the radial inverse in the tangential
+correction). The kernel vouches for a point only when its residual is within
+the tolerance and it lies inside ``r_inner``; every other point is checked and,
+if need be, solved again exactly as after the numpy passes. ``CAMLIB_JIT=0``
+in the environment turns the kernel off.
 """
 
 from __future__ import annotations
@@ -627,7 +637,10 @@ def _undistort_xy(xd, yd, dist, tol=DEFAULT_TOL, max_iter=DEFAULT_MAX_ITER, X=No
     same rule as the general path's (residual within ``tol``, in the
     invertible region), and the points it does not accept (none on the
     benchmark's lens) are undistorted again by :func:`_undistort_xy_general`,
-    from their distorted positions.
+    from their distorted positions. For ``n >= MIN_POINTS`` the compiled
+    kernel of :mod:`camlib._undistort_kernel` replaces the numpy passes where
+    it is available; ``out``, if given, is the C-contiguous ``(n, 2)`` array
+    whose columns are ``X`` and ``Y``, which the kernel then fills directly.
     """
     n = xd.shape[0]
     c = _coefficients(dist)
@@ -1415,6 +1428,14 @@ def undistort(
     :math:`\mathbf{x} \leftarrow \mathbf{x} - J^{-1} (\mathbf{x}_d(\mathbf{x}) - \mathbf{x}_d)`,
     from the first guess :math:`\mathbf{x}_d / g(r_d^2)`.
 
+    Notes
+    -----
+    Where numba is installed, inputs of at least 4096 points whose lens has
+    no rational part run the first passes as one compiled loop
+    (:mod:`camlib._undistort_kernel`); the acceptance of every point and the
+    fallbacks are the same, and so are the results, to 1e-13.
+    ``CAMLIB_JIT=0`` in the environment turns the kernel off.
+
     Raises
     ------
     ValueError
@@ -1511,6 +1532,9 @@ def undistort_points(
     ``undistort_points`` inverts :func:`camlib.project` and
     :func:`camlib.intrinsics.norm2image` for every ``K``. With zero skew the
     two agree to rounding once OpenCV is iterated to convergence.
+
+    Inputs of at least 4096 points may run through a compiled kernel, as in
+    :func:`undistort` (numba; ``CAMLIB_JIT=0`` turns it off).
 
     Raises
     ------
