@@ -101,38 +101,30 @@ def fast_passes(xd, yd, k1, k2, k3, p1, p2, h, tol, r_inner2, out, ok):
         hv = (((((h0 * s + h1) * s + h2) * s + h3) * s + h4) * s + h5) * s + h6
         x = wx * hv
         y = wy * hv
-        # Residual and Jacobian at the first guess; Newton's step
-        xx = x * x
-        yy = y * y
-        r2 = xx + yy
-        g = ((k3 * r2 + k2) * r2 + k1) * r2 + 1.0
-        gp = (6.0 * k3 * r2 + 4.0 * k2) * r2 + 2.0 * k1  # 2 g'
-        hx = g + 2.0 * p2 * x + 2.0 * p1 * y
-        fx = x * hx + p2 * r2 - xdi
-        fy = y * hx + p1 * r2 - ydi
-        a = hx + gp * xx + 4.0 * p2 * x
-        d = hx + gp * yy + 4.0 * p1 * y
-        b = gp * x * y + 2.0 * p1 * x + 2.0 * p2 * y
-        idet = 1.0 / (a * d - b * b)
-        a *= idet
-        b *= idet
-        d *= idet
-        x -= d * fx - b * fy
-        y -= a * fy - b * fx
-        # The chord step, with the same Jacobian
-        r2 = x * x + y * y
-        g = ((k3 * r2 + k2) * r2 + k1) * r2 + 1.0
-        hx = g + 2.0 * p2 * x + 2.0 * p1 * y
-        fx = x * hx + p2 * r2 - xdi
-        fy = y * hx + p1 * r2 - ydi
-        x -= d * fx - b * fy
-        y -= a * fy - b * fx
-        # The residual at the result decides
-        r2 = x * x + y * y
-        g = ((k3 * r2 + k2) * r2 + k1) * r2 + 1.0
-        hx = g + 2.0 * p2 * x + 2.0 * p1 * y
-        fx = x * hx + p2 * r2 - xdi
-        fy = y * hx + p1 * r2 - ydi
+        # Three evaluations of the residual: at the first guess (with the Jacobian
+        # J0 there, and Newton's step), after it (the chord step, with J0), and at
+        # the result, which decides.
+        a = b = d = 0.0
+        for k in range(3):
+            xx = x * x
+            yy = y * y
+            r2 = xx + yy
+            g = ((k3 * r2 + k2) * r2 + k1) * r2 + 1.0
+            hx = g + 2.0 * p2 * x + 2.0 * p1 * y
+            fx = x * hx + p2 * r2 - xdi
+            fy = y * hx + p1 * r2 - ydi
+            if k == 0:
+                gp = (6.0 * k3 * r2 + 4.0 * k2) * r2 + 2.0 * k1  # 2 g'
+                a = hx + gp * xx + 4.0 * p2 * x
+                d = hx + gp * yy + 4.0 * p1 * y
+                b = gp * x * y + 2.0 * p1 * x + 2.0 * p2 * y
+                idet = 1.0 / (a * d - b * b)
+                a *= idet
+                b *= idet
+                d *= idet
+            if k < 2:
+                x -= d * fx - b * fy
+                y -= a * fy - b * fx
         out[2 * i] = x
         out[2 * i + 1] = y
         ok[i] = (abs(fx) <= tol) & (abs(fy) <= tol) & (r2 < r_inner2)
