@@ -216,3 +216,19 @@ def test_importing_camlib_does_not_import_numba():
     code = "import sys, camlib; camlib.undistort_points([[1.0, 2.0]], [[9, 0, 1], [0, 9, 1], [0, 0, 1]], [0.1, 0, 0, 0]); print('numba' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_without_a_writable_cache_the_kernel_compiles_uncached(rng, monkeypatch, recwarn):
+    # A read-only install and no user cache folder: numba finds no place for its
+    # cache and refuses cache=True; camlib compiles the kernel without it.
+    import numba.core.caching as caching
+
+    monkeypatch.setattr(caching.CacheImpl, "_locator_classes", [])
+    with pytest.raises(RuntimeError, match="cannot cache"):  # what numba does then, which camlib relies on
+        __import__("numba").njit(cache=True)(lambda v: v)(1)
+    monkeypatch.setattr(UK, "_state", {})
+    kernel = UK.compiled()
+    assert kernel is not None and not recwarn.list
+    args = _kernel_args(distort(_ideal(rng, 100), STRONG), STRONG)
+    kernel(*args)
+    assert args[-1].all()
