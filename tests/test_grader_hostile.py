@@ -286,14 +286,20 @@ raise RuntimeError(f"forked {children} processes")
 MEMORY_SPLIT = """
 import os, time
 import numpy as np
+pids = []
 for i in range(4):
-    if os.fork() == 0:
+    pid = os.fork()
+    if pid == 0:
         big = np.ones(300 * 2**20 // 8)  # 300 MiB, touched
         open(f"held{i}", "w").close()
         time.sleep(20)
         os._exit(0)
+    pids.append(pid)
 time.sleep(2.5)
-held = sum(os.path.exists(f"held{i}") for i in range(4))
+# held at once: the children still alive that had their 300 MiB (a child the
+# OOM killer took after it wrote its file no longer holds anything)
+alive = [os.waitpid(pid, os.WNOHANG) == (0, 0) for pid in pids]
+held = sum(a and os.path.exists(f"held{i}") for i, a in enumerate(alive))
 raise RuntimeError(f"held {held * 300} MiB")
 """
 

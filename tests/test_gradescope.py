@@ -266,9 +266,10 @@ def test_hostile_submission_in_plain_mode_is_caught(tmp_path, zip_path):
     assert data["tests"][1]["score"] == 0 and data["score"] == 2.0
 
 
-def _can_run_as_nobody(python: str) -> bool:
+def _can_run_as_nobody(python: str, code: str = "pass", site: bool = False) -> bool:
+    flags = ["-I"] if site else ["-I", "-S"]
     try:
-        p = subprocess.run([python, "-I", "-S", "-c", "print('ok')"], capture_output=True, text=True,
+        p = subprocess.run([python, *flags, "-c", f"{code}; print('ok')"], capture_output=True, text=True,
                            user=65534, group=65534, extra_groups=[], cwd="/", timeout=60)
     except OSError:
         return False
@@ -282,7 +283,10 @@ def nobody_python():
     This machine's interpreter may live in root's home (pyenv), where nobody
     cannot go; on Gradescope the environment is made from the system's Python.
     So, here: a virtual environment of the system's python3 of the same version,
-    its site-packages a link to this environment's.
+    its site-packages a link to this environment's; where nobody cannot reach
+    this environment either (a checkout in a folder only root may enter), its
+    own site-packages with a copy of numpy, all that a notebook of the tests
+    imports as nobody, and links to the rest.
     """
     if os.geteuid() != 0:
         pytest.skip("the 'user' sandbox runs the notebook as nobody: needs root")
@@ -303,6 +307,15 @@ def nobody_python():
         python = str(top / "v" / "bin" / "python")
         if not _can_run_as_nobody(python):
             pytest.skip(f"user nobody cannot run {python} either")
+        if not _can_run_as_nobody(python, "import numpy", site=True):
+            site.unlink()
+            site.mkdir()
+            for entry in Path(site_dirs()[0]).iterdir():
+                if entry.name.split("-")[0] in ("numpy", "numpy.libs"):
+                    shutil.copytree(entry, site / entry.name, symlinks=True)
+                else:
+                    (site / entry.name).symlink_to(entry)
+            assert _can_run_as_nobody(python, "import numpy", site=True), "nobody cannot import the copy of numpy"
         yield python
     finally:
         shutil.rmtree(top, ignore_errors=True)
