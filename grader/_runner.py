@@ -169,6 +169,36 @@ class _ImportGate:
         return None
 
 
+def _deny(names, log):
+    """Replace each ``module.function`` of ``names`` by one that raises PermissionError (and logs the call).
+
+    The module is imported here, before the notebook's code, so that
+    ``import cv2`` and ``from cv2 import calibrateCamera`` both get the
+    replacement; OpenCV's package keeps its native module as ``cv2._native``,
+    which is patched too. This stops the plain call; a notebook that goes out
+    of its way (reloading the module, searching the interpreter's objects) can
+    still reach the original, as the exercise's README says.
+    """
+    import importlib
+
+    for dotted in names:
+        top, _, attr = str(dotted).partition(".")
+        try:
+            module = importlib.import_module(top)
+        except Exception:  # noqa: BLE001 - not importable here: nothing to deny
+            continue
+
+        def refused(*args, _name=dotted, **kwargs):
+            if _name not in log and len(log) < 20:
+                log.append(_name)
+            raise PermissionError(f"{_name} is not allowed in this exercise: the notebook asks you to write "
+                                  "this step yourself")
+
+        for target in (module, getattr(module, "_native", None)):
+            if target is not None and hasattr(target, attr):
+                setattr(target, attr, refused)
+
+
 def main():
     job_dir = sys.argv[1]
     job_path = os.path.join(job_dir, "job.json")
@@ -184,7 +214,10 @@ def main():
     sys.meta_path.insert(0, _ImportGate(job.get("allowed_imports", ["numpy"]), job.get("importable", ["numpy"]),
                                         refused))
     out_path = os.path.join(job_dir, "results.json")
-    state = {"stage": "starting", "cells": [], "questions": {}, "output": "", "refused_imports": refused}
+    denied = []
+    _deny(job.get("denied_calls", []), denied)
+    state = {"stage": "starting", "cells": [], "questions": {}, "output": "", "refused_imports": refused,
+             "denied_calls": denied}
     real_stdout = sys.stdout
     capture = _CappedText(int(job.get("max_output", 20000)))
 

@@ -522,6 +522,10 @@ def _interpret(ex: Exercise, cases: dict[str, list[Case]], run: RunResult) -> tu
         allowed = ", ".join(getattr(ex, "allowed_imports", ("numpy",)))
         names = ", ".join(repr(printable(str(r)[:80])) for r in refused[:10])
         notes.append(f"import refused: {names} (exercise {ex.number} allows only the standard library and {allowed})")
+    denied = results.get("denied_calls") if results else None
+    if isinstance(denied, list) and denied:
+        names = ", ".join(printable(str(d)[:80]) for d in denied[:10])
+        notes.append(f"call refused: {names} (exercise {ex.number} asks you to write that step yourself)")
     return graded, notes
 
 
@@ -543,6 +547,7 @@ def run_cells(ex: Exercise, cells: list[dict], cases: dict[str, list[Case]], *, 
     names = [n for n in ex.questions if n in cases]
     job = {
         "cells": cells,
+        "denied_calls": list(getattr(ex, "denied_calls", ())),
         "cells_budget": cells_budget,
         "max_values": MAX_VALUES,
         "max_output": 20000,

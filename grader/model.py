@@ -130,6 +130,10 @@ class Exercise:
     #: Top-level modules a submission may import (the sandbox makes every other
     #: one unimportable); numpy alone unless the exercise says otherwise.
     allowed_imports: tuple[str, ...] = DEFAULT_IMPORTS
+    #: Functions of the allowed modules that a submission may not call
+    #: (``"cv2.calibrateCamera"``): in the sandbox they raise PermissionError,
+    #: and a call is named in the feedback.
+    denied_calls: tuple[str, ...] = ()
     #: The name the grader knows the exercise by (``--exercise``, the CSV, the
     #: feedback): its number for the six first exercises, one per chapter; an
     #: exercise added to a chapter that has one gives its stem (``"03_rotations"``).
@@ -138,6 +142,12 @@ class Exercise:
     def __post_init__(self):
         if not self.key:
             object.__setattr__(self, "key", self.number)
+        for name in self.denied_calls:
+            top, _, attr = name.partition(".")
+            if top not in self.allowed_imports or not attr.isidentifier():
+                raise ValueError(
+                    f"denied_calls: received {name!r}, expected 'module.function' with the module one of "
+                    f"allowed_imports {self.allowed_imports}")
 
     @property
     def filename(self) -> str:

@@ -147,6 +147,62 @@ def test_the_solution_earns_full_marks_in_the_sandbox(tmp_path):
     assert not graded.notes
 
 
+_OPENCV_CALIBRATION = """
+import cv2
+from cv2 import initCameraMatrix2D
+
+
+def _board_points(pattern, square, n):
+    cols, rows = pattern
+    obj = np.zeros((cols * rows, 3), np.float32)
+    obj[:, :2] = np.mgrid[0:cols, 0:rows].T.reshape(-1, 2) * square
+    return [obj] * n
+
+
+def zhang_intrinsics(corners, pattern, square):
+    c = np.asarray(corners, dtype=np.float32)
+    return initCameraMatrix2D(_board_points(pattern, square, len(c)), list(c), (320, 240))
+
+
+def calibrate_camera(images, pattern, square):
+    corners = detect_corners(images, pattern).astype(np.float32)
+    calibrate = CALIBRATE(cv2)
+    rms, K, d, _, _ = calibrate(_board_points(pattern, square, len(corners)), list(corners),
+                                images.shape[2:0:-1], None, None)
+    return np.r_[K.ravel(), d.ravel()[:4], 0.0, rms]
+"""
+
+
+@pytest.mark.parametrize("reach", ["cv2.calibrateCamera", "cv2._native.calibrateCamera"])
+def test_opencvs_own_calibration_is_refused_in_the_lab(tmp_path, reach):
+    """Questions 2 and 3 answered by OpenCV's calibration: the calls raise PermissionError, the feedback names them."""
+    from grader.grade import Submission, grade_notebook
+    from grader.sandbox import Limits
+
+    nb = json.loads((SOLUTIONS / "05_calibration_lab.ipynb").read_text())
+    nb["cells"].append({"cell_type": "code", "metadata": {}, "execution_count": None, "outputs": [],
+                        "source": _OPENCV_CALIBRATION.replace("CALIBRATE(cv2)", reach)})
+    path = tmp_path / "05_calibration_lab.ipynb"
+    path.write_text(json.dumps(nb))
+    graded = grade_notebook(Submission("mallory", "05_calibration_lab", path), limits=Limits(timeout=120.0))
+    results = graded.results
+    assert results["05.detect_corners"].score == results["05.detect_corners"].points  # OpenCV's detector is allowed
+    for name in ("05.zhang_intrinsics", CAL):
+        r = results[name]
+        report = r.report(detail="all")
+        assert r.score == 0 and "PermissionError" in report, (name, report)  # no answer right
+    note = next(n for n in graded.notes if n.startswith("call refused"))
+    assert "cv2.initCameraMatrix2D" in note and "cv2.calibrateCamera" in note, graded.notes
+
+
+def test_denied_calls_must_name_a_function_of_an_allowed_module():
+    from grader.model import Exercise
+
+    with pytest.raises(ValueError, match="denied_calls: received 'os.system'"):
+        Exercise("99", "99_x", "x", (), allowed_imports=("numpy",), denied_calls=("os.system",))
+    assert lab.EXERCISE.denied_calls and all(n.startswith("cv2.") for n in lab.EXERCISE.denied_calls)
+
+
 @pytest.fixture
 def photos(tmp_path, monkeypatch):
     src = ROOT / "data" / "opencv"

@@ -4,7 +4,9 @@ The notebook ``solutions/05_calibration_lab.ipynb`` (``exercises/05_calibration_
 students) asks ``05.detect_corners`` (OpenCV's detector and its sub-pixel refinement),
 ``05.zhang_intrinsics`` (K by Zhang's closed form, with skew) and ``05.calibrate_camera`` (K, the
 distortion and the RMS after a least-squares refinement). It is the one exercise that may import
-OpenCV and scipy (``allowed_imports``).
+OpenCV and scipy (``allowed_imports``); OpenCV's own calibration (``cv2.calibrateCamera`` and its
+variants, ``cv2.initCameraMatrix2D``), which would answer questions 2 and 3, raises PermissionError in
+the sandbox (``denied_calls``).
 
 **The images.** Each set is rendered by :func:`camlib.calibration.synthetic.synthetic_calibration_set`:
 8 photo-like views (lens blur, uneven light, vignetting, sensor noise) of 320 x 240 pixels of a
@@ -798,7 +800,10 @@ _CALIBRATE_CAMERA = Question(
 
 EXERCISE = Exercise("05", "05_calibration_lab", "The calibration lab: a camera from photos of a chessboard",
                     ("05.detect_corners", "05.zhang_intrinsics", "05.calibrate_camera"),
-                    allowed_imports=("numpy", "scipy", "cv2"), key="05_calibration_lab")
+                    allowed_imports=("numpy", "scipy", "cv2"), key="05_calibration_lab",
+                    # OpenCV's own calibration would answer questions 2 and 3
+                    denied_calls=("cv2.calibrateCamera", "cv2.calibrateCameraExtended", "cv2.calibrateCameraRO",
+                                  "cv2.calibrateCameraROExtended", "cv2.initCameraMatrix2D"))
 
 #: The questions of the exercise, in the notebook's order.
 QUESTIONS = (_DETECT_CORNERS, _ZHANG_INTRINSICS, _CALIBRATE_CAMERA)
