@@ -39,9 +39,10 @@ The zip holds:
 What students see. Every test is ``visible``: the points of a question count
 all its cases, visible and hidden; its ``output`` shows the visible cases in
 full (inputs, expected and received, hints) and, of the hidden cases, only
-how many passed and, for each failure, its description and the hint (``a
-batch of shape (2, 4, 3)``) but never its inputs, its values or the
-messages that quote them. Built with ``hidden_details=True``, each question
+how many passed and, for each failure, its description (``a batch of
+shape (2, 4, 3)``), what failed without any value (``CaseResult.brief``:
+``it raised IndexError (at cell [3], line 4)``) and the hint, but never its
+inputs, its values or the messages that quote them. Built with ``hidden_details=True``, each question
 also gets a test worth 0 points with ``visibility: after_published``
 holding the hidden cases in full, which students see only once the
 instructor publishes the grades.
@@ -289,8 +290,11 @@ def _find_notebooks(submission: Path, numbers: list[str]) -> tuple[dict[str, Pat
 
 
 def _hidden_line(c) -> str:
+    """A hidden case's line: its label and, when it failed, what failed without any value (as the feedback's)."""
     mark = "ok  " if c.passed else "FAIL"
     line = f"  {mark} hidden case {c.number}: {c.label}"
+    if not c.passed and c.brief:
+        line += f": {c.brief}"
     if not c.passed and c.hint:
         line += f"\n          hint: {c.hint}"
     return line

@@ -197,6 +197,10 @@ def test_wrong_submission_hides_the_hidden_inputs(tmp_path, zip_path):
     for case in hidden:  # the hidden ones are counted and described, their inputs never shown
         assert case.label in out and describe_inputs(params, case) not in out
     assert f"0/{len(hidden)} hidden" in out
+    # each says what failed, as camlib-grade's feedback does (CaseResult.brief), without the values
+    hidden_lines = [line for line in out.splitlines() if "hidden case" in line and "FAIL" in line]
+    assert len(hidden_lines) == len(hidden)
+    assert all("it raised NotImplementedError" in line for line in hidden_lines), hidden_lines
 
 
 def test_crashing_submission(tmp_path, zip_path):
