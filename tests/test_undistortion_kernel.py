@@ -24,7 +24,7 @@ from camlib import _undistort_kernel as UK
 from camlib import distort, undistort, undistort_points
 from camlib import undistortion as U
 from camlib.distortion import _coefficients
-from test_undistortion_fast import K, LENSES, STRONG
+from test_undistortion_fast import K, LENSES, STRONG, _count_calls
 
 N = UK.MIN_POINTS + 904  # enough points for the kernel (5000)
 
@@ -55,34 +55,20 @@ def kernel():
 
 @pytest.fixture
 def spy(monkeypatch):
-    """Count the calls of the compiled kernel, of the numpy passes and of the general path."""
-    calls = {"kernel": 0, "numpy": 0, "general": 0}
+    """``spy()``: the calls so far of the compiled kernel, of the numpy passes and of the general path."""
+    kernel_calls = []
     compiled = UK.compiled
 
     def counted_compiled():
         k = compiled()
         if k is None:
             return None
-
-        def run(*args):
-            calls["kernel"] += 1
-            return k(*args)
-
-        return run
-
-    def wrap(name, key):
-        original = getattr(U, name)
-
-        def wrapped(*args, **kwargs):
-            calls[key] += 1
-            return original(*args, **kwargs)
-
-        monkeypatch.setattr(U, name, wrapped)
+        return lambda *args: kernel_calls.append(1) or k(*args)
 
     monkeypatch.setattr(UK, "compiled", counted_compiled)
-    wrap("_fast_passes", "numpy")
-    wrap("_undistort_xy_general", "general")
-    return calls
+    numpy_calls = _count_calls(monkeypatch, "_fast_passes")
+    general_calls = _count_calls(monkeypatch, "_undistort_xy_general")
+    return lambda: {"kernel": len(kernel_calls), "numpy": len(numpy_calls), "general": len(general_calls)}
 
 
 def test_the_compiled_kernel_is_the_python_code_to_the_last_bit(rng, kernel):
@@ -102,12 +88,12 @@ def test_the_kernel_answers_alone_and_agrees_with_the_numpy_passes(rng, spy, mon
     truth = _ideal(rng, half=half)
     xd_yd = distort(truth, dist)
     ours = undistort(xd_yd, dist)
-    assert spy == {"kernel": 1, "numpy": 0, "general": 0}, "the kernel did not answer alone"
+    assert spy() == {"kernel": 1, "numpy": 0, "general": 0}, "the kernel did not answer alone"
     np.testing.assert_allclose(ours, truth, rtol=0, atol=1e-13)
     assert np.max(np.abs(distort(ours, dist) - xd_yd)) <= 1e-14
     monkeypatch.setenv(UK.ENV, "0")
     numpy_only = undistort(xd_yd, dist)
-    assert spy["numpy"] == 1 and spy["kernel"] == 1
+    assert spy()["numpy"] == 1 and spy()["kernel"] == 1
     np.testing.assert_allclose(ours, numpy_only, rtol=0, atol=1e-13)
 
 
@@ -115,7 +101,7 @@ def test_undistort_points_with_the_kernel_writes_its_output_in_place(rng, spy):
     truth = _ideal(rng)
     pixels = distort(truth, STRONG) * [K[0, 0], K[1, 1]] + K[:2, 2]
     ours = undistort_points(pixels.reshape(2, -1, 2), K, STRONG)
-    assert spy["kernel"] == 1 and spy["general"] == 0
+    assert spy()["kernel"] == 1 and spy()["general"] == 0
     assert ours.shape == (2, N // 2, 2)
     np.testing.assert_allclose(ours.reshape(-1, 2), truth, rtol=0, atol=1e-13)
 
@@ -123,22 +109,15 @@ def test_undistort_points_with_the_kernel_writes_its_output_in_place(rng, spy):
 def test_fewer_points_than_min_points_use_numpy(rng, spy):
     xd_yd = distort(_ideal(rng, UK.MIN_POINTS - 1), STRONG)
     undistort(xd_yd, STRONG)
-    assert spy == {"kernel": 0, "numpy": 1, "general": 0}
+    assert spy() == {"kernel": 0, "numpy": 1, "general": 0}
     undistort(distort(_ideal(rng, UK.MIN_POINTS), STRONG), STRONG)
-    assert spy["kernel"] == 1
+    assert spy()["kernel"] == 1
 
 
 def test_points_the_kernel_does_not_vouch_for_are_checked_and_accepted(rng, kernel, monkeypatch):
     # The kernel vouches only inside r_inner. Run with r_inner = 0 it vouches for
     # no point: each is then checked by the residual and the exact fold of its
     # direction, and accepted there without the general path.
-    calls = {"general": 0}
-    original = U._undistort_xy_general
-
-    def general(*args, **kwargs):
-        calls["general"] += 1
-        return original(*args, **kwargs)
-
     def vouch_for_nothing(*args):
         args = list(args)
         args[9] = 0.0
@@ -146,11 +125,11 @@ def test_points_the_kernel_does_not_vouch_for_are_checked_and_accepted(rng, kern
         assert not args[-1].any()
 
     monkeypatch.setattr(UK, "compiled", lambda: vouch_for_nothing)
-    monkeypatch.setattr(U, "_undistort_xy_general", general)
+    general_calls = _count_calls(monkeypatch, "_undistort_xy_general")
     truth = _ideal(rng)
     xd_yd = distort(truth, STRONG)
     ours = undistort(xd_yd, STRONG)
-    assert calls["general"] == 0
+    assert general_calls == []
     np.testing.assert_allclose(ours, truth, rtol=0, atol=1e-13)
     assert np.max(np.abs(distort(ours, STRONG) - xd_yd)) <= 1e-14
 
@@ -164,7 +143,7 @@ def test_points_the_kernel_cannot_finish_reach_the_fallbacks(rng, kernel, spy):
     kernel(*args)
     assert not args[-1].all()
     ours = undistort(xd_yd, STRONG, tol=1e-16, on_failure="nan")
-    assert spy["kernel"] == 1
+    assert spy()["kernel"] == 1
     ok = ~np.isnan(ours[:, 0])
     assert ok.mean() > 0.9
     np.testing.assert_allclose(ours[ok], truth[ok], rtol=0, atol=1e-13)
@@ -185,13 +164,11 @@ def test_without_numba_camlib_falls_back_to_numpy_silently(rng, monkeypatch, rec
     monkeypatch.setattr(UK, "_state", {})
     monkeypatch.setitem(sys.modules, "numba", None)  # import numba raises ImportError
     assert UK.compiled() is None
-    calls = []
-    original = U._fast_passes
-    monkeypatch.setattr(U, "_fast_passes", lambda *a: calls.append(1) or original(*a))
+    calls = _count_calls(monkeypatch, "_fast_passes")
     truth = _ideal(rng)
     xd_yd = distort(truth, STRONG)
     np.testing.assert_allclose(undistort(xd_yd, STRONG), truth, rtol=0, atol=1e-13)
-    assert calls == [1]
+    assert len(calls) == 1
     assert not recwarn.list
 
 
